@@ -89,8 +89,8 @@ class ChannelLayout:
         self.names: tuple[str, ...] = tuple(
             name.rstrip("/") for group in self.groups for name in group.names
         )
-        self.low = np.concatenate([np.full(g.size, g.low) for g in self.groups])
-        self.high = np.concatenate([np.full(g.size, g.high) for g in self.groups])
+        self.low = np.concatenate([np.full(g.size, g.low) for g in self.groups] or [np.zeros(0)])
+        self.high = np.concatenate([np.full(g.size, g.high) for g in self.groups] or [np.zeros(0)])
 
     def __add__(self, other: ChannelLayout) -> ChannelLayout:
         return ChannelLayout(self.groups + other.groups)

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from bimanual_gym.robots.panda import ArmModel, ArmMount
+from bimanual_gym.robots.panda import ArmModel, ArmMount, attach_arm
 
 _AFFINE = mujoco.mjtBias.mjBIAS_AFFINE
 
@@ -131,8 +131,32 @@ def add_cartesian_impedance(
 
 
 @dataclass(frozen=True)
+class ImpedanceArms:
+    """Identical arms on their mounts, each under Cartesian impedance (000's two Pandas): the
+    ``Robots`` of a task (see :class:`~bimanual_gym.envs.teleop_env.Robots`)."""
+
+    arm: ArmModel
+    mounts: tuple[ArmMount, ...]
+    floor_z: float = -0.75  # [m]: the arms stand on a 0.75 m table
+
+    @property
+    def sides(self) -> tuple[str, ...]:
+        return tuple(m.side for m in self.mounts)
+
+    def build(self, spec: mujoco.MjSpec) -> None:
+        for mount in self.mounts:
+            attach_arm(spec, self.arm, mount)
+        add_cartesian_impedance(spec, self.arm, self.mounts)
+
+    def controller(
+        self, model: mujoco.MjModel, config: ImpedanceConfig | None
+    ) -> CartesianImpedance:
+        return CartesianImpedance(model, self.arm, self.mounts, config)
+
+
+@dataclass(frozen=True)
 class ArmHandles:
-    """One arm's ids in the compiled model, resolved once."""
+    """One arm's ids in the compiled model, resolved once (``mocap_id`` -1: no target frame)."""
 
     side: str
     site_id: int
@@ -231,10 +255,20 @@ class CartesianImpedance:
         self.posture = np.tile(np.asarray(arm.posture, dtype=float), (n, 1))
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, data: mujoco.MjData | None = None) -> None:
         """Forget the history (the null vectors' continuity) and zero every gain, as at
-        construction: until the first :meth:`command` the arms are only gravity-compensated."""
+        construction: until the first :meth:`command` the arms are only gravity-compensated.
+
+        With ``data`` (kinematics up to date): the target frames go to the end effectors and
+        the null-space posture becomes the arms' current one, so holding still is an
+        equilibrium of the whole controller.
+        """
         n, nj = len(self.sides), self.arm.n_joints
+        if data is not None:
+            for i, h in enumerate(self.arms.values()):
+                data.mocap_pos[h.mocap_id] = data.site_xpos[h.site_id]
+                mujoco.mju_mat2Quat(data.mocap_quat[h.mocap_id], data.site_xmat[h.site_id])
+                self.posture[i] = data.qpos[h.qpos_ids]
         self._bias[:] = 0.0
         self._posture_bias[:] = 0.0
         self._gear[:] = np.eye(6)
@@ -308,6 +342,17 @@ class CartesianImpedance:
             posture[:, 2] = -config.null_damping
 
         self.gains, self.damping, self.gears, self.null = gains, damping, rows, null
+
+    def reference_names(self, side: str) -> tuple[str, ...]:
+        """Names of one arm's reference row: pose, then K (6x6, row-major)."""
+        pose = [f"{side}/pos/{a}" for a in "xyz"] + [f"{side}/quat/{a}" for a in "wxyz"]
+        return (*pose, *(f"{side}/K/{i}{j}" for i in range(6) for j in range(6)))
+
+    def reference_row(self, side: str, reference: ArmTargets) -> list[float]:
+        """One arm's reference as numbers (:meth:`reference_names`); K always full."""
+        k = reference.stiffness
+        k = k if k.ndim == 2 else np.diag(k)
+        return [*reference.pos, *reference.quat_wxyz, *k.reshape(-1)]
 
     def _null_vectors(self, jac: np.ndarray) -> np.ndarray:
         """Unit n per arm with J n = 0: the previous n projected on ker J (continuous in time).

@@ -9,8 +9,11 @@ An episode file holds, per step (T steps; index 0 is the state after ``reset``):
 
     action            (T, n_action)  the operator channels as they arrived (raw, unsanitised)
     observation       (T+1, n_obs)   observation after reset, then after each step
-    operator_state    (T, 9 x arms)  decoded per arm: hand pos, hand quat, s_a, gesture
-    arm_targets       (T, 43 x arms) after every autonomy layer: pos, quat, K (6x6, row-major)
+    operator_state    (T, n_state)   the interface's decoded state (Myo: per arm hand pos, hand
+                                     quat, s_a, gesture; haptic devices: the device commands)
+    arm_targets       (T, n_ref)     references after every autonomy layer, as the controller
+                                     writes them (impedance: per arm pos, quat, K 6x6 row-major;
+                                     kinematic PID: pose or joint targets and flags)
     qpos, qvel        (T+1, nq/nv)   the full MuJoCo state, for exact replay checks
     reward, terminated, truncated   (T,)
     sensor_faults     (T, n_action)  True where a channel was a dropout
@@ -79,32 +82,22 @@ def make_from_spec_dict(spec: dict[str, Any], **overrides: Any) -> gym.Env:
 
 
 def _operator_row(env) -> np.ndarray:
-    row = []
-    for side in env.sides:
-        s = env.operator_state[side]
-        row += [*s.hand_pos, *s.hand_quat_wxyz, s.stiffness_index, float(s.gesture)]
-    return np.array(row)
+    return env.interface.state_vector(env.operator_state)
 
 
 def _targets_row(env) -> np.ndarray:
-    row = []
-    for side in env.sides:
-        t = env.arm_targets[side]
-        k = t.stiffness if t.stiffness.ndim == 2 else np.diag(t.stiffness)
-        row += [*t.pos, *t.quat_wxyz, *k.reshape(-1)]
-    return np.array(row)
+    ctrl = env.controller
+    return np.array(
+        [v for side in env.sides for v in ctrl.reference_row(side, env.arm_targets[side])]
+    )
 
 
 def state_names(env) -> dict[str, tuple[str, ...]]:
-    """Channel names of the recorded per-arm arrays (also LeRobot feature names)."""
-    operator, targets = [], []
-    for side in env.sides:
-        operator += [f"{side}/hand_pos/{a}" for a in "xyz"]
-        operator += [f"{side}/hand_quat/{a}" for a in "wxyz"]
-        operator += [f"{side}/stiffness_index", f"{side}/gesture"]
-        targets += [f"{side}/pos/{a}" for a in "xyz"] + [f"{side}/quat/{a}" for a in "wxyz"]
-        targets += [f"{side}/K/{i}{j}" for i in range(6) for j in range(6)]
-    return {"operator_state": tuple(operator), "arm_targets": tuple(targets)}
+    """Channel names of the recorded per-arm arrays (also LeRobot feature names): the
+    interface's decoded state and the controller's references."""
+    operator = tuple(n.removeprefix("operator/") for n in env.interface.state_layout.names)
+    targets = tuple(n for side in env.sides for n in env.controller.reference_names(side))
+    return {"operator_state": operator, "arm_targets": targets}
 
 
 class SessionRecorder(gym.Wrapper):

@@ -26,7 +26,7 @@ def _myo_env(
     return TeleopEnv(
         task,
         MyoArmbands(operator),
-        impedance=impedance,
+        controller=impedance,
         render_mode=render_mode,
         width=width,
         height=height,

@@ -77,6 +77,8 @@ class BoxPickPlace:
     name = "BoxPickPlace"
     arm = PANDA
     mounts = workcell.MOUNTS
+    robots = workcell.PANDAS
+    home_joint_positions = None  # solved by IK for the home hand poses
 
     def __init__(self, config: BoxPickPlaceConfig | None = None) -> None:
         self.config = config or BoxPickPlaceConfig()
@@ -153,7 +155,9 @@ class BoxPickPlace:
             )
         )
 
-    def evaluate(self, model: mujoco.MjModel, data: mujoco.MjData) -> StepOutcome:
+    def evaluate(
+        self, model: mujoco.MjModel, data: mujoco.MjData, operator: object = None
+    ) -> StepOutcome:
         ep = self._episode
         box = self.watch.read(data)
         sd = data.sensordata

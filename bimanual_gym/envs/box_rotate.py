@@ -82,6 +82,8 @@ class BoxRotate:
     name = "BoxRotate"
     arm = PANDA
     mounts = workcell.MOUNTS
+    robots = workcell.PANDAS
+    home_joint_positions = None  # solved by IK for the home hand poses
 
     def __init__(self, config: BoxRotateConfig | None = None) -> None:
         self.config = config or BoxRotateConfig()
@@ -129,7 +131,9 @@ class BoxRotate:
             )
         )
 
-    def evaluate(self, model: mujoco.MjModel, data: mujoco.MjData) -> StepOutcome:
+    def evaluate(
+        self, model: mujoco.MjModel, data: mujoco.MjData, operator: object = None
+    ) -> StepOutcome:
         ep = self._episode
         box = self.watch.read(data)
         theta = self.rotation_rad(data)

@@ -78,6 +78,8 @@ class BoxTilt:
     name = "BoxTilt"
     arm = PANDA
     mounts = workcell.MOUNTS
+    robots = workcell.PANDAS
+    home_joint_positions = None  # solved by IK for the home hand poses
 
     def __init__(self, config: BoxTiltConfig | None = None) -> None:
         self.config = config or BoxTiltConfig()
@@ -139,7 +141,9 @@ class BoxTilt:
             )
         )
 
-    def evaluate(self, model: mujoco.MjModel, data: mujoco.MjData) -> StepOutcome:
+    def evaluate(
+        self, model: mujoco.MjModel, data: mujoco.MjData, operator: object = None
+    ) -> StepOutcome:
         ep = self._episode
         box = self.watch.read(data)
         phi = self.tilt_rad(data)

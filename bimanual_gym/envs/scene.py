@@ -1,25 +1,22 @@
-"""Scene assembly: an empty world, the arms with their controllers, then the task's props."""
+"""Scene assembly: an empty world, the robots with their controllers, then the task's props."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import mujoco
-
-from bimanual_gym.control.impedance import add_cartesian_impedance
-from bimanual_gym.robots.panda import ArmModel, ArmMount, attach_arm
 
 # Physics at 1 kHz: the Panda's (and Justin's) torque control loop rate (DESIGN.md "Timing").
 PHYSICS_TIMESTEP_S = 0.001
 
 
 def build_scene(
-    arm: ArmModel,
-    mounts: Sequence[ArmMount],
+    add_robots: Callable[[mujoco.MjSpec], None],
     add_props: Callable[[mujoco.MjSpec], None],
     name: str,
+    floor_z: float = -0.75,
 ) -> mujoco.MjModel:
-    """Compile a scene: floor and light, the arms under their prefixes, then ``add_props``."""
+    """Compile a scene: floor (at ``floor_z`` [m]) and lights, ``add_robots``, ``add_props``."""
     spec = mujoco.MjSpec()
     spec.modelname = name
     spec.option.timestep = PHYSICS_TIMESTEP_S
@@ -42,11 +39,9 @@ def build_scene(
         name="floor",
         type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[3.0, 3.0, 0.05],
-        pos=[0.0, 0.0, -0.75],
+        pos=[0.0, 0.0, floor_z],
         rgba=[0.35, 0.38, 0.42, 1.0],
     )
-    for mount in mounts:
-        attach_arm(spec, arm, mount)
-    add_cartesian_impedance(spec, arm, mounts)
+    add_robots(spec)
     add_props(spec)
     return spec.compile()

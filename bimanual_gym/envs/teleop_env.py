@@ -1,11 +1,15 @@
-"""The one env class: a task, arms with impedance control, an operator interface, composed.
+"""The one env class: a task, its robots and their controller, an operator interface, composed.
 
 Data flow of one step (DESIGN.md):
 
-    action (operator channels) → interface.decode → OperatorState per arm
-      → autonomy chain (default: IndependentDualArm, 000 eq. 4-7) → ArmTargets per arm
-      → CartesianImpedance.command (000 eq. 8, applied natively every 1 kHz physics step)
+    action (operator channels) → interface.decode → operator state per arm
+      → autonomy chain (first layer: the interface's direct mapping, e.g. IndependentDualArm,
+        000 eq. 4-7; shared-autonomy wrappers add layers) → references per arm
+      → controller.command (the task's robots pick it: Cartesian impedance, 000 eq. 8, on the
+        Pandas; 003's kinematic PID on Baxter), then native MuJoCo every 1 kHz physics step
       → mj_step x substeps → observation, reward terms, success, metrics
+      → interface.feedback (what the operator's devices should render), shaped by the layers
+        that render feedback (haptic assistance) → the observation's feedback channels
 """
 
 from __future__ import annotations
@@ -16,38 +20,83 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from bimanual_gym.autonomy import AutonomyLayer, IndependentDualArm
+from bimanual_gym.autonomy import AutonomyLayer
 from bimanual_gym.channels import ChannelLayout, quat, scalar, values, vec3
-from bimanual_gym.control.impedance import ArmTargets, CartesianImpedance, ImpedanceConfig
+from bimanual_gym.control.impedance import ArmHandles
 from bimanual_gym.envs.scene import build_scene
-from bimanual_gym.interface.operator_state import OperatorState
 from bimanual_gym.robots.ik import solve_ik
-from bimanual_gym.robots.panda import ArmModel, ArmMount
+from bimanual_gym.robots.panda import ArmModel
+
+HandPoses = dict[str, tuple[np.ndarray, np.ndarray]]
 
 
 class Interface(Protocol):
-    """A model of the human interface: operator channels → operator state per arm."""
+    """A model of the human interface: operator channels → operator state per arm, and back
+    (the forces its devices render)."""
 
-    layout: ChannelLayout
+    layout: ChannelLayout  # the action: the operator's channels
     sides: tuple[str, ...]
     sample_period_s: float
+    state_layout: ChannelLayout  # the decoded operator state, as observation channels
+    feedback_layout: ChannelLayout  # what the devices render (empty: no feedback)
 
-    def reset(self, home_hand_poses: dict[str, tuple[np.ndarray, np.ndarray]]) -> None: ...
+    def reset(self, home_hand_poses: HandPoses) -> None: ...
 
-    def action_for(self, hand_poses: dict[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray: ...
+    def action_for(self, hand_poses: HandPoses) -> np.ndarray: ...
 
-    def decode(self, action: np.ndarray) -> tuple[dict[str, OperatorState], tuple[str, ...]]: ...
+    def decode(self, action: np.ndarray) -> tuple[dict[str, Any], tuple[str, ...]]: ...
+
+    def default_autonomy(self) -> AutonomyLayer:
+        """The first layer of the autonomy chain: the direct mapping of this interface."""
+        ...
+
+    def state_vector(self, state: dict[str, Any] | None) -> np.ndarray:
+        """The operator state as ``state_layout`` numbers (None: before the first step)."""
+        ...
+
+    def feedback(self, env: TeleopEnv) -> np.ndarray:
+        """After the physics step: the feedback its devices would render (``feedback_layout``)."""
+        ...
+
+
+class Controller(Protocol):
+    """Drives the arms from references; built by the task's robots."""
+
+    arms: dict[str, ArmHandles]
+
+    def reset(self, data: mujoco.MjData) -> None:
+        """Hold the arms where ``data`` has them (kinematics are up to date)."""
+
+    def command(self, data: mujoco.MjData, references: dict[str, Any]) -> None: ...
+
+    def reference_names(self, side: str) -> tuple[str, ...]: ...
+
+    def reference_row(self, side: str, reference: Any) -> list[float]: ...
+
+
+class Robots(Protocol):
+    """The robots of a task: how they enter the scene and which controller drives them."""
+
+    arm: ArmModel  # per-arm names (before the side prefix)
+    sides: tuple[str, ...]
+    floor_z: float  # [m], below the world frame: where the robots' stands end
+
+    def build(self, spec: mujoco.MjSpec) -> None:
+        """Attach the robots and their controller's actuators to the scene."""
+
+    def controller(self, model: mujoco.MjModel, config: Any) -> Controller: ...
 
 
 class Task(Protocol):
-    """A task: its props, start state, observation, reward terms, success and metrics."""
+    """A task: its robots and props, start state, observation, reward terms, success, metrics."""
 
     name: str
-    arm: ArmModel
-    mounts: tuple[ArmMount, ...]
+    robots: Robots
     time_limit_s: float
     observation_layout: ChannelLayout
-    home_hand_poses: dict[str, tuple[np.ndarray, np.ndarray]]
+    home_hand_poses: HandPoses
+    # Start joint positions per arm, or None: then solved by IK for ``home_hand_poses``.
+    home_joint_positions: dict[str, np.ndarray] | None
 
     def build(self, spec: mujoco.MjSpec) -> None: ...
 
@@ -57,7 +106,11 @@ class Task(Protocol):
 
     def observe(self, data: mujoco.MjData) -> np.ndarray: ...
 
-    def evaluate(self, model: mujoco.MjModel, data: mujoco.MjData) -> TaskStep: ...
+    def evaluate(
+        self, model: mujoco.MjModel, data: mujoco.MjData, operator: dict[str, Any]
+    ) -> TaskStep:
+        """After the physics step; ``operator``: the decoded operator state of this step."""
+        ...
 
     def metrics(self) -> dict[str, float]: ...
 
@@ -70,28 +123,17 @@ class TaskStep(Protocol):
 
 def arm_observation_layout(arm: ArmModel, side: str) -> ChannelLayout:
     n = arm.n_joints
-    return ChannelLayout(
-        [
-            values(f"{side}/q", n, unit="rad"),
-            values(f"{side}/qd", n, unit="rad/s"),
-            vec3(f"{side}/ee_pos", unit="m (world)"),
-            quat(f"{side}/ee_quat"),
-            vec3(f"{side}/ft_force", unit="N (flange frame)"),
-            vec3(f"{side}/ft_torque", unit="N m (flange frame)"),
-            scalar(f"{side}/pad_normal_force", 0.0, unit="N"),
-        ]
-    )
-
-
-def operator_observation_layout(side: str) -> ChannelLayout:
-    return ChannelLayout(
-        [
-            vec3(f"operator/{side}/hand_pos", unit="m (world)"),
-            quat(f"operator/{side}/hand_quat"),
-            scalar(f"operator/{side}/stiffness_index", 0.0, 1.0, unit="s_a, 000 eq. 2"),
-            scalar(f"operator/{side}/gesture", 0.0, 2.0, unit="0 rest, 1 fist, 2 spread"),
-        ]
-    )
+    groups = [
+        values(f"{side}/q", n, unit="rad"),
+        values(f"{side}/qd", n, unit="rad/s"),
+        vec3(f"{side}/ee_pos", unit="m (world)"),
+        quat(f"{side}/ee_quat"),
+        vec3(f"{side}/ft_force", unit="N (flange frame)"),
+        vec3(f"{side}/ft_torque", unit="N m (flange frame)"),
+    ]
+    if arm.touch_sensor is not None:
+        groups.append(scalar(f"{side}/pad_normal_force", 0.0, unit="N"))
+    return ChannelLayout(groups)
 
 
 class TeleopEnv(gym.Env):
@@ -104,7 +146,7 @@ class TeleopEnv(gym.Env):
         self,
         task: Task,
         interface: Interface,
-        impedance: ImpedanceConfig | None = None,
+        controller: Any = None,
         render_mode: str | None = None,
         width: int = 320,
         height: int = 240,
@@ -117,7 +159,8 @@ class TeleopEnv(gym.Env):
         self.task = task
         self.interface = interface
         self.render_mode = render_mode
-        self.model = build_scene(task.arm, task.mounts, task.build, task.name)
+        robots = task.robots
+        self.model = build_scene(robots.build, task.build, task.name, robots.floor_z)
         self.data = mujoco.MjData(self.model)
         self.dt = interface.sample_period_s
         self.substeps = round(self.dt / self.model.opt.timestep)
@@ -125,31 +168,32 @@ class TeleopEnv(gym.Env):
             raise ValueError("the operator period must be a multiple of the physics timestep")
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         task.bind(self.model)
-        self.sides = tuple(m.side for m in task.mounts)
-        self.controller = CartesianImpedance(self.model, task.arm, task.mounts, impedance)
+        self.sides = robots.sides
+        arm = robots.arm
+        self.controller = robots.controller(self.model, controller)
         self.arms = self.controller.arms  # ids per side
+        sensors = [arm.ft_force_sensor, arm.ft_torque_sensor]
+        if arm.touch_sensor is not None:
+            sensors.append(arm.touch_sensor)
         self._sensor_slices = {
-            m.side: [
-                self._sensor_slice(f"{m.prefix}{name}")
-                for name in (
-                    task.arm.ft_force_sensor,
-                    task.arm.ft_torque_sensor,
-                    task.arm.touch_sensor,
-                )
-            ]
-            for m in task.mounts
+            side: [self._sensor_slice(f"{side}/{name}") for name in sensors] for side in self.sides
         }
-        self._home_q = self._solve_home()
-        for i, side in enumerate(self.sides):
-            # The posture the nullspace term keeps is the one the arm starts in, so holding the
-            # home pose is an equilibrium of the whole controller.
-            self.controller.posture[i] = self._home_q[side]
+        if task.home_joint_positions is None:
+            self._home_q = self._solve_home()
+        else:
+            self._home_q = {
+                s: np.array(q, dtype=float) for s, q in task.home_joint_positions.items()
+            }
 
-        arm_layouts = [arm_observation_layout(task.arm, side) for side in self.sides]
-        op_layouts = [operator_observation_layout(side) for side in self.sides]
+        arm_layouts = [arm_observation_layout(arm, side) for side in self.sides]
         obs_layout = ChannelLayout(
             g
-            for layout in (*arm_layouts, *op_layouts, task.observation_layout)
+            for layout in (
+                *arm_layouts,
+                interface.state_layout,
+                interface.feedback_layout,
+                task.observation_layout,
+            )
             for g in layout.groups
         )
         self.observation_layout = obs_layout
@@ -160,9 +204,10 @@ class TeleopEnv(gym.Env):
         self.action_space = interface.layout.space()
 
         self.autonomy: list[AutonomyLayer] = []
-        self.install_autonomy(IndependentDualArm())
-        self._operator: dict[str, OperatorState] = {}
-        self._targets: dict[str, ArmTargets] = {}
+        self.install_autonomy(interface.default_autonomy())
+        self._operator: dict[str, Any] = {}
+        self._targets: dict[str, Any] = {}
+        self._feedback = np.zeros(interface.feedback_layout.size)
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
         self._render_size = (height, width)
@@ -195,7 +240,7 @@ class TeleopEnv(gym.Env):
                 ids.dof_ids,
                 pos,
                 quat_wxyz,
-                np.asarray(self.task.arm.posture),
+                np.asarray(self.task.robots.arm.posture),
             )
             if residual > 1e-4:
                 raise RuntimeError(f"{side} home pose unreachable (IK residual {residual:.2e})")
@@ -217,24 +262,25 @@ class TeleopEnv(gym.Env):
         super().reset(seed=seed)
         model, data = self.model, self.data
         mujoco.mj_resetData(model, data)
-        self.controller.reset()
         for side, ids in self.arms.items():
             data.qpos[ids.qpos_ids] = self._home_q[side]
-            data.mocap_pos[ids.mocap_id], data.mocap_quat[ids.mocap_id] = self.task.home_hand_poses[
-                side
-            ]
         self.task.reset(model, data, self.np_random)
+        mujoco.mj_kinematics(model, data)
+        # Holding the start posture is an equilibrium of every controller (the Cartesian
+        # impedance's null-space posture is the start posture too).
+        self.controller.reset(data)
         mujoco.mj_forward(model, data)
         self.interface.reset(self.task.home_hand_poses)
         for layer in self.autonomy:
             layer.reset()
         self._operator = {}
         self._targets = {}
+        self._feedback = self._render_feedback()
         return self._observe(), self._info(None, (), False)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         operator, faults = self.interface.decode(action)
-        targets: dict[str, ArmTargets] = {}
+        targets: dict[str, Any] = {}
         for layer in self.autonomy:
             targets = layer(operator, targets)
         self.controller.command(self.data, targets)
@@ -249,13 +295,32 @@ class TeleopEnv(gym.Env):
         # (Contact and force sensors stay those of the last 1 ms physics step.)
         mujoco.mj_kinematics(self.model, self.data)
 
-        outcome = self.task.evaluate(self.model, self.data)
+        outcome = self.task.evaluate(self.model, self.data, operator)
+        self._feedback = self._render_feedback()
         reward = float(sum(outcome.reward_terms.values()))
         terminated = bool(outcome.success or outcome.failure is not None or diverged)
         info = self._info(outcome, faults, diverged)
         if self.render_mode == "human":
             self.render()
         return self._observe(), reward, terminated, False, info
+
+    def _render_feedback(self) -> np.ndarray:
+        """The interface's feedback after the layers that shape it (e.g. haptic assistance,
+        which renders it; without such a layer the devices render nothing)."""
+        if not self.interface.feedback_layout.size:
+            return self._feedback
+        raw = self.interface.feedback(self)
+        rendered = np.zeros_like(raw)
+        for layer in self.autonomy:
+            shape = getattr(layer, "render_feedback", None)
+            if shape is not None:
+                rendered = shape(raw, rendered)
+        return rendered
+
+    @property
+    def feedback(self) -> np.ndarray:
+        """What the operator's devices render now (``interface.feedback_layout``)."""
+        return self._feedback
 
     def _info(self, outcome: TaskStep | None, faults: tuple[str, ...], diverged: bool) -> dict:
         return {
@@ -268,12 +333,12 @@ class TeleopEnv(gym.Env):
         }
 
     @property
-    def operator_state(self) -> dict[str, OperatorState]:
+    def operator_state(self) -> dict[str, Any]:
         """The operator state decoded at the last step, per arm (empty right after reset)."""
         return self._operator
 
     @property
-    def arm_targets(self) -> dict[str, ArmTargets]:
+    def arm_targets(self) -> dict[str, Any]:
         """The references sent to the arms at the last step, after every autonomy layer."""
         return self._targets
 
@@ -297,8 +362,9 @@ class TeleopEnv(gym.Env):
             gathers["sensors"] += [  # the order of self._sensor_slices
                 layout.slice(f"{side}/ft_force"),
                 layout.slice(f"{side}/ft_torque"),
-                layout.slice(f"{side}/pad_normal_force"),
             ]
+            if self.task.robots.arm.touch_sensor is not None:
+                gathers["sensors"].append(layout.slice(f"{side}/pad_normal_force"))
         self._obs_qpos = np.concatenate([ids.qpos_ids for ids in self.arms.values()])
         self._obs_qvel = np.concatenate([ids.dof_ids for ids in self.arms.values()])
         self._obs_sites = np.array([ids.site_id for ids in self.arms.values()])
@@ -309,13 +375,16 @@ class TeleopEnv(gym.Env):
         # Where the gathered values (grouped by quantity) go in the per-arm layout.
         order = ("q", "qd", "ee_pos", "ee_quat", "sensors")
         self._obs_robot_idx = np.concatenate([np.r_[sl] for key in order for sl in gathers[key]])
-        self._obs_operator = [
-            (
-                layout.slice(f"operator/{side}/hand_pos").start,
-                layout.slice(f"operator/{side}/gesture").stop,
-            )
-            for side in self.sides
-        ]
+        start = sum(g.size for g in layout.groups) - (
+            self.interface.state_layout.size
+            + self.interface.feedback_layout.size
+            + self.task.observation_layout.size
+        )
+        n_state = self.interface.state_layout.size
+        self._obs_operator = slice(start, start + n_state)
+        self._obs_feedback = slice(
+            start + n_state, start + n_state + self.interface.feedback_layout.size
+        )
         self._obs_task = slice(layout.size - self.task.observation_layout.size, layout.size)
 
     def _observe(self) -> np.ndarray:
@@ -330,18 +399,8 @@ class TeleopEnv(gym.Env):
                 data.sensordata[self._obs_sensordata],
             )
         )
-        for side, (start, stop) in zip(self.sides, self._obs_operator, strict=True):
-            state = self._operator.get(side)
-            if state is None:
-                pos, quat_wxyz = self.task.home_hand_poses[side]
-                obs[start:stop] = [*pos, *quat_wxyz, 0.0, 0.0]
-            else:
-                obs[start:stop] = [
-                    *state.hand_pos.tolist(),
-                    *state.hand_quat_wxyz.tolist(),
-                    state.stiffness_index,
-                    float(state.gesture),
-                ]
+        obs[self._obs_operator] = self.interface.state_vector(self._operator or None)
+        obs[self._obs_feedback] = self._feedback
         obs[self._obs_task] = self.task.observe(data)
         if not np.isfinite(obs).all():  # only after a divergence MuJoCo could not reset
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)

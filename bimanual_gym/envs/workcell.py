@@ -21,15 +21,18 @@ import mujoco
 import numpy as np
 
 from bimanual_gym.channels import ChannelLayout, quat, vec3
+from bimanual_gym.control.impedance import ImpedanceArms
 from bimanual_gym.envs.metrics import RunningStats
 from bimanual_gym.geometry import mat_to_quat
-from bimanual_gym.robots.panda import ArmModel, ArmMount
+from bimanual_gym.robots.panda import PANDA, ArmModel, ArmMount
 
 ARM_SPACING_M = 0.6  # 000 §IV-A
 MOUNTS = (
     ArmMount("left", (0.0, ARM_SPACING_M / 2, 0.0)),
     ArmMount("right", (0.0, -ARM_SPACING_M / 2, 0.0)),
 )
+# The two Pandas under Cartesian impedance: the robots of every box task.
+PANDAS = ImpedanceArms(PANDA, MOUNTS)
 BOX_SIDE_M = 0.22  # 000 §IV-B.1
 BOX_MASS_KG = 1.0  # 000 §IV-B.1
 # Our choice: 000 does not give the box's distance from the base line. 0.38 m keeps both pads

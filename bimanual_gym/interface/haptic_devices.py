@@ -77,11 +77,11 @@ import numpy as np
 from bimanual_gym.channels import ChannelGroup, ChannelLayout, scalar, vec3
 from bimanual_gym.geometry import mat_to_quat, quat_to_mat, rot_x, rot_y, rot_z
 from bimanual_gym.interface.emg import butterworth2
+from bimanual_gym.robots.baxter import BAXTER_JOINTS, BAXTER_NEUTRAL_Q_RAD
 
 FALCON_BUTTONS = ("deadman", "position_mode", "orientation_mode", "gripper")
 OMNI_BUTTONS = ("deadman", "gripper")
 OMNI_JOINTS = 6
-BAXTER_JOINTS = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
 BUTTON_PRESSED_AT = 0.5
 
 # Novint Falcon datasheet: 4" x 4" x 4" workspace (±0.0508 m about its centre), peak force
@@ -107,8 +107,6 @@ OMNI_CENTRE_RAD = tuple(0.5 * (lo + hi) for lo, hi in OMNI_JOINT_RANGES_RAD)
 # driven. Both chains are then 6R with matching axes (003: "identical 6R configurations").
 OMNI_TO_BAXTER = (0, 1, 3, 4, 5, 6)
 BAXTER_HELD_JOINT = 2
-# Rethink's baxter_interface Limb.move_to_neutral: "the center of their joint ranges".
-BAXTER_NEUTRAL_Q_RAD = (0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0)
 
 
 def falcon_layout() -> ChannelLayout:

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bimanual_gym.autonomy import IndependentDualArm
 from bimanual_gym.channels import ChannelLayout, quat, values
 from bimanual_gym.interface.arm_kinematics import (
     Anthropometry,
@@ -38,7 +39,11 @@ from bimanual_gym.interface.arm_kinematics import (
     hand_pose_floats,
 )
 from bimanual_gym.interface.gestures import GestureCalibration, GestureRelay
-from bimanual_gym.interface.operator_state import OperatorState
+from bimanual_gym.interface.operator_state import (
+    OperatorState,
+    operator_state_layout,
+    operator_state_row,
+)
 from bimanual_gym.interface.stiffness import calibrate_a_max, stiffness_index
 
 SIDES = ("left", "right")
@@ -143,7 +148,32 @@ class MyoArmbands:
         self._shoulders = {side: self.config.anthropometry.shoulder_pos(side) for side in SIDES}
         self._shoulder_xyz = {side: pos.tolist() for side, pos in self._shoulders.items()}
         self._held: list[float] = [0.0] * self.layout.size
+        self.state_layout = ChannelLayout(
+            g for side in SIDES for g in operator_state_layout(side).groups
+        )
+        self.feedback_layout = ChannelLayout([])  # armbands render nothing
         self.reset()
+
+    def default_autonomy(self) -> IndependentDualArm:
+        """Independent dual-arm tele-impedance (000 eq. 4-7)."""
+        return IndependentDualArm()
+
+    def state_vector(self, state: Mapping[str, OperatorState] | None) -> np.ndarray:
+        """The decoded state as ``state_layout`` numbers; before the first step, a relaxed
+        operator at the home hand poses."""
+        if state is None:
+            return np.array(
+                [
+                    v
+                    for side in SIDES
+                    for v in (*self._home[side][0], *self._home[side][1], 0.0, 0.0)
+                ],
+                dtype=float,
+            )
+        return np.array([v for side in SIDES for v in operator_state_row(state[side])])
+
+    def feedback(self, env: object) -> np.ndarray:
+        return np.zeros(0)
 
     def action_for(self, hand_poses: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
         """Channels of a relaxed operator (EMG 0) holding each hand at (pos, quat_wxyz).
@@ -170,8 +200,16 @@ class MyoArmbands:
             for side in SIDES:
                 for seg in SEGMENTS:
                     held[self.layout.slice(f"{side}/{seg}_imu").start] = 1.0  # identity
+            identity = [1.0, 0.0, 0.0, 0.0] * len(SEGMENTS)
+            home_hand_poses = {
+                side: hand_pose_floats(
+                    self._shoulder_xyz[side], identity, self.config.anthropometry
+                )
+                for side in SIDES
+            }
         else:
             held = self.action_for(home_hand_poses)
+        self._home = {side: (list(p), list(q)) for side, (p, q) in home_hand_poses.items()}
         self._held = held.tolist()
         for relay in self._relays.values():
             relay.reset()

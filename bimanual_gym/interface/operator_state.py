@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bimanual_gym.channels import ChannelLayout, quat, scalar, vec3
 from bimanual_gym.interface.gestures import Gesture
 
 
@@ -22,3 +23,25 @@ class OperatorState:
     hand_quat_wxyz: np.ndarray
     stiffness_index: float
     gesture: Gesture
+
+
+def operator_state_layout(side: str) -> ChannelLayout:
+    """One arm's :class:`OperatorState` as observation channels (``operator/<side>/...``)."""
+    return ChannelLayout(
+        [
+            vec3(f"operator/{side}/hand_pos", unit="m (world)"),
+            quat(f"operator/{side}/hand_quat"),
+            scalar(f"operator/{side}/stiffness_index", 0.0, 1.0, unit="s_a, 000 eq. 2"),
+            scalar(f"operator/{side}/gesture", 0.0, 2.0, unit="0 rest, 1 fist, 2 spread"),
+        ]
+    )
+
+
+def operator_state_row(state: OperatorState) -> list[float]:
+    """``state`` as the numbers of :func:`operator_state_layout`."""
+    return [
+        *state.hand_pos.tolist(),
+        *state.hand_quat_wxyz.tolist(),
+        state.stiffness_index,
+        float(state.gesture),
+    ]

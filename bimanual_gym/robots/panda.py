@@ -27,8 +27,8 @@ class ArmModel:
     ee_site: str
     ft_force_sensor: str
     ft_torque_sensor: str
-    touch_sensor: str
-    pad_geom: str
+    touch_sensor: str | None  # a touch sensor on the contact pad, if the end effector has one
+    pad_geom: str | None  # the end effector's contact pad geom, if it has one
     # Posture the nullspace term pulls towards [rad]: elbow up, wrist mid-range.
     posture: tuple[float, ...]
 

@@ -1,0 +1,283 @@
+"""Kinematic PID control of Baxter's arms (003 §III-A eq. 5, gains of §V), over joint servos.
+
+003 assumes the manufacturer's low-level joint controllers track a reference "with negligible
+errors" and closes only a kinematic loop around them:
+
+    u(t) = K_p e(t) + K_i ∫ e dt + K_d de/dt                                     (003 eq. 5)
+
+* **Left arm (whiteboard, Falcon)**: e = [e_p; e_o], the task-space pose error of the
+  end effector, and u = ẋ_d, the desired end-effector twist; K_p = diag(2, 2, 2, 0.5, 0.5,
+  0.5), K_i = 0, K_d = diag(0.2, 0.2, 0.2, 0.05, 0.05, 0.05). "In pos control mode e_o = 0,
+  whereas in ori control mode e_p = 0" (the second printed as e_o in 003; read as e_p). The
+  twist becomes joint velocities through the damped least-squares inverse of the Jacobian,
+  q̇_d = J^T (J J^T + λ² I)^-1 u, plus a slow pull of the redundant joint towards the start
+  posture inside J's null space (003 gives no redundancy resolution; ours keeps the elbow from
+  drifting over a 150 s trial).
+* **Right arm (eraser, Omni)**: e = q_d − q in joint space, u = q̇_d, K_p = 2 and K_d = 0.1 for
+  every joint (003 lists six; Baxter's held joint e0 gets the same, its reference is constant).
+
+Our readings: e_o is the rotation vector of q_d q^-1 (world frame); de/dt is the backward
+difference of e over the control period (on the error, as eq. 5 is written; its memory is
+cleared when an arm is engaged or its mode changes, so a re-anchored reference gives no
+derivative kick); q̇_d is clipped to Baxter's joint velocity limits (URDF).
+
+**Deadman**: a reference with ``engaged`` False makes u = 0: the servo references stop where they
+are, so the arm "stopped immediately and kept still" (003 §IV-C.1).
+
+**Low-level servos** (the "accurate, robust and fast" controllers 003 assumes, made native): per
+joint one MuJoCo ``general`` actuator with an integrator activation: act = ∫ q̇_d dt is the
+joint reference (clamped to the joint range), and the actuator applies k_p (act − q) − k_v q̇,
+within the joint torque limits, at every 1 kHz physics step. Gravity compensation is the
+bodies' ``gravcomp`` (Baxter's own). Gains: :class:`ServoConfig`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from bimanual_gym.control.impedance import ArmHandles
+from bimanual_gym.geometry import quat_conj, quat_mul, quat_to_rotvec
+from bimanual_gym.robots.baxter import BAXTER_JOINTS, BAXTER_VELOCITY_LIMITS_RAD_S
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """Joint servo gains, per joint s0..w2: stiffness ``kp`` [Nm/rad], damping ``kv`` [Nm s/rad].
+
+    Not published (Baxter's series-elastic actuators run Rethink's own loop). Ours: stiff
+    enough that the arm follows the 50 Hz PID references within a few mm, soft enough that
+    pressing the eraser into the board builds force over millimetres, as on a compliant
+    series-elastic arm (the stiffness the eraser meets is measured in
+    ``tests/test_kinematic_control.py``); ``kv`` damps each joint near critically.
+    """
+
+    kp: tuple[float, ...] = (600.0, 600.0, 400.0, 400.0, 120.0, 120.0, 60.0)
+    kv: tuple[float, ...] = (30.0, 30.0, 15.0, 15.0, 3.0, 3.0, 1.0)
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kv"):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.shape != (len(BAXTER_JOINTS),) or not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise ValueError(f"ServoConfig.{name} must be 7 finite values >= 0")
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """Diagonal K_p, K_d of 003 eq. 5 (K_i = 0 in 003 §V; the integral term is not modelled)."""
+
+    kp: tuple[float, ...]
+    kd: tuple[float, ...]
+
+
+# 003 §V.
+LEFT_TASK_GAINS = PidGains(kp=(2.0, 2.0, 2.0, 0.5, 0.5, 0.5), kd=(0.2, 0.2, 0.2, 0.05, 0.05, 0.05))
+RIGHT_JOINT_GAINS = PidGains(kp=(2.0,) * 7, kd=(0.1,) * 7)
+
+
+@dataclass(frozen=True)
+class PoseReference:
+    """A task-space reference (the Falcon's arm): pose in the world frame, which half of the
+    error is active (003 §V: position mode ``track_position`` only, orientation mode
+    ``track_orientation`` only), and the deadman (``engaged`` False: hold still)."""
+
+    pos: np.ndarray
+    quat_wxyz: np.ndarray
+    engaged: bool
+    track_position: bool = True
+    track_orientation: bool = True
+
+
+@dataclass(frozen=True)
+class JointReference:
+    """A joint-space reference (the Omni's arm): q_d [rad] (7,) and the deadman."""
+
+    q_rad: np.ndarray
+    engaged: bool
+
+
+@dataclass(frozen=True)
+class KinematicConfig:
+    """The kinematic loop: gains per arm, the DLS damping λ [m] and the null-space pull [1/s]."""
+
+    left: PidGains = LEFT_TASK_GAINS
+    right: PidGains = RIGHT_JOINT_GAINS
+    servo: ServoConfig = ServoConfig()
+    dls_damping: float = 0.05
+    null_gain: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dls_damping) and self.dls_damping > 0.0):
+            raise ValueError(f"dls_damping must be > 0, got {self.dls_damping!r}")
+        if not (math.isfinite(self.null_gain) and self.null_gain >= 0.0):
+            raise ValueError(f"null_gain must be >= 0, got {self.null_gain!r}")
+
+
+def add_joint_servos(scene: mujoco.MjSpec, sides: tuple[str, ...], servo: ServoConfig) -> None:
+    """Add the integrating joint servo of every joint of every arm (module docstring)."""
+    for side in sides:
+        for j, joint in enumerate(BAXTER_JOINTS):
+            name = f"{side}/{joint}"
+            vmax = BAXTER_VELOCITY_LIMITS_RAD_S[j]
+            lo, hi = scene.joint(name).range
+            kp, kv = servo.kp[j], servo.kv[j]
+            scene.add_actuator(
+                name=f"{name}_servo",
+                trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                target=name,
+                dyntype=mujoco.mjtDyn.mjDYN_INTEGRATOR,
+                gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+                gainprm=[kp] + [0.0] * 9,
+                biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                biasprm=[0.0, -kp, -kv] + [0.0] * 7,
+                ctrllimited=1,
+                ctrlrange=[-vmax, vmax],
+                actlimited=1,
+                actrange=[lo, hi],
+            )
+
+
+class KinematicPid:
+    """003's kinematic PID loop for both arms; references: :class:`PoseReference` (task space)
+    or :class:`JointReference` (joint space), whichever each arm is given.
+
+    :meth:`command` runs once per operator step and writes q̇_d to the servos' controls.
+    """
+
+    def __init__(
+        self, model: mujoco.MjModel, sides: tuple[str, ...], config: KinematicConfig | None = None
+    ) -> None:
+        self.config = config if config is not None else KinematicConfig()
+        self.sides = sides
+        self._model = model
+        self.arms: dict[str, ArmHandles] = {}
+        self._act: dict[str, np.ndarray] = {}
+        self._act_adr: dict[str, np.ndarray] = {}
+        for side in sides:
+            joint_ids = [model.joint(f"{side}/{j}").id for j in BAXTER_JOINTS]
+            self.arms[side] = ArmHandles(
+                side=side,
+                site_id=model.site(f"{side}/ee").id,
+                mocap_id=-1,
+                qpos_ids=model.jnt_qposadr[joint_ids],
+                dof_ids=model.jnt_dofadr[joint_ids],
+            )
+            act = np.array([model.actuator(f"{side}/{j}_servo").id for j in BAXTER_JOINTS])
+            self._act[side] = act
+            self._act_adr[side] = model.actuator_actadr[act]
+        self._vmax = np.array(BAXTER_VELOCITY_LIMITS_RAD_S)
+        self._jac = np.zeros((6, model.nv))
+        self.posture = {side: np.zeros(len(BAXTER_JOINTS)) for side in sides}
+        self.period_s = 0.02
+        self.reset_memory()
+
+    def reset_memory(self) -> None:
+        """Forget the derivative memory and the last engagement of every arm."""
+        self._prev_error: dict[str, np.ndarray | None] = dict.fromkeys(self.sides)
+        self._prev_key: dict[str, tuple | None] = dict.fromkeys(self.sides)
+        self.velocity = {side: np.zeros(len(BAXTER_JOINTS)) for side in self.sides}
+
+    def reset(self, data: mujoco.MjData) -> None:
+        """Servo references at the current joint positions, zero velocity, no memory; the
+        current posture becomes the one the null-space term keeps."""
+        for side, ids in self.arms.items():
+            q = data.qpos[ids.qpos_ids]
+            data.act[self._act_adr[side]] = q
+            data.ctrl[self._act[side]] = 0.0
+            self.posture[side] = q.copy()
+        self.reset_memory()
+
+    def command(self, data: mujoco.MjData, references: Mapping[str, object]) -> None:
+        """One operator step: u of eq. 5 per arm → q̇_d on the servos."""
+        for side in self.sides:
+            ref = references[side]
+            if isinstance(ref, PoseReference):
+                qd = self._task_space(data, side, ref)
+            elif isinstance(ref, JointReference):
+                qd = self._joint_space(data, side, ref)
+            else:
+                raise TypeError(f"{side}: no kinematic reference type {type(ref).__name__}")
+            qd = np.clip(qd, -self._vmax, self._vmax)
+            data.ctrl[self._act[side]] = qd
+            self.velocity[side] = qd
+
+    def _derivative(self, side: str, error: np.ndarray, key: tuple) -> np.ndarray:
+        prev = self._prev_error[side]
+        if prev is None or self._prev_key[side] != key:
+            rate = np.zeros_like(error)
+        else:
+            rate = (error - prev) / self.period_s
+        self._prev_error[side], self._prev_key[side] = error, key
+        return rate
+
+    def _idle(self, side: str) -> np.ndarray:
+        self._prev_error[side] = self._prev_key[side] = None
+        return np.zeros(len(BAXTER_JOINTS))
+
+    def _task_space(self, data: mujoco.MjData, side: str, ref: PoseReference) -> np.ndarray:
+        if not ref.engaged:
+            return self._idle(side)
+        ids = self.arms[side]
+        gains = self.config.left if side == "left" else self.config.right
+        site = ids.site_id
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, data.site_xmat[site])
+        error = np.zeros(6)
+        if ref.track_position:
+            error[:3] = ref.pos - data.site_xpos[site]
+        if ref.track_orientation:
+            error[3:] = quat_to_rotvec(quat_mul(ref.quat_wxyz, quat_conj(quat)))
+        key = (ref.track_position, ref.track_orientation)
+        twist = np.asarray(gains.kp) * error + np.asarray(gains.kd) * self._derivative(
+            side, error, key
+        )
+        jac = self._jac
+        mujoco.mj_jacSite(self._model, data, jac[:3], jac[3:], site)
+        j = jac[:, ids.dof_ids]
+        lam2 = self.config.dls_damping**2
+        jjt = j @ j.T + lam2 * np.eye(6)
+        qd = j.T @ np.linalg.solve(jjt, twist)
+        # Null-space pull towards the start posture: (I - J^+ J) k (q0 - q).
+        pull = self.config.null_gain * (self.posture[side] - data.qpos[ids.qpos_ids])
+        qd += pull - j.T @ np.linalg.solve(jjt, j @ pull)
+        return qd
+
+    def _joint_space(self, data: mujoco.MjData, side: str, ref: JointReference) -> np.ndarray:
+        if not ref.engaged:
+            return self._idle(side)
+        gains = self.config.right if side == "right" else self.config.left
+        if len(gains.kp) != len(BAXTER_JOINTS):
+            raise ValueError(f"{side}: joint-space PID needs 7 gains, got {len(gains.kp)}")
+        error = np.asarray(ref.q_rad, dtype=float) - data.qpos[self.arms[side].qpos_ids]
+        return np.asarray(gains.kp) * error + np.asarray(gains.kd) * self._derivative(
+            side, error, ("joint",)
+        )
+
+    # -- recording ---------------------------------------------------------------------------
+    def reference_names(self, side: str) -> tuple[str, ...]:
+        """Names of one arm's reference row (what :meth:`reference_row` returns)."""
+        pose = [f"{side}/pos/{a}" for a in "xyz"] + [f"{side}/quat/{a}" for a in "wxyz"]
+        joints = [f"{side}/q/{j}" for j in BAXTER_JOINTS]
+        flags = [f"{side}/engaged", f"{side}/track_position", f"{side}/track_orientation"]
+        return (*pose, *joints, *flags)
+
+    def reference_row(self, side: str, ref: object) -> list[float]:
+        """One arm's reference as numbers: pose (zeros for a joint reference), q_d (zeros for a
+        pose reference), engaged and the tracked halves (1/0)."""
+        zeros7 = [0.0] * 7
+        if isinstance(ref, PoseReference):
+            return [
+                *ref.pos,
+                *ref.quat_wxyz,
+                *zeros7,
+                float(ref.engaged),
+                float(ref.track_position),
+                float(ref.track_orientation),
+            ]
+        if isinstance(ref, JointReference):
+            return [*zeros7, *ref.q_rad, float(ref.engaged), 0.0, 0.0]
+        raise TypeError(f"{side}: no kinematic reference type {type(ref).__name__}")

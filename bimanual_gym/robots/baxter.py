@@ -1,0 +1,44 @@
+"""Rethink Baxter (``assets/baxter/baxter.xml``, both arms in one file) and mounting it.
+
+The file already names every arm element ``left/...`` / ``right/...``, so a scene attaches its
+root body once, without a prefix; :data:`BAXTER` lists the per-arm names (before the side
+prefix) the rest of the package needs, as :data:`~bimanual_gym.robots.panda.PANDA` does.
+"""
+
+from __future__ import annotations
+
+import mujoco
+
+from bimanual_gym.robots.panda import ASSETS, ArmModel
+
+BAXTER_JOINTS = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
+# Rethink's baxter_interface Limb.move_to_neutral: "the center of their joint ranges".
+BAXTER_NEUTRAL_Q_RAD = (0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0)
+# baxter_description URDF <limit velocity=...> [rad/s]: 2.0 for s0 s1 e0 e1, 4.0 for w0 w1 w2.
+BAXTER_VELOCITY_LIMITS_RAD_S = (2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0)
+
+BAXTER = ArmModel(
+    xml_path=ASSETS / "baxter" / "baxter.xml",
+    root_body="base",
+    joints=BAXTER_JOINTS,
+    ee_site="ee",
+    ft_force_sensor="ft_force",
+    ft_torque_sensor="ft_torque",
+    touch_sensor=None,
+    pad_geom=None,
+    posture=BAXTER_NEUTRAL_Q_RAD,
+)
+
+
+def attach_baxter(scene: mujoco.MjSpec, pos: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+    """Attach Baxter's torso (with both arms) to ``scene``'s world body at ``pos`` [m].
+
+    The torso frame is 003's robot base frame CS0 (Fig. 2); at the world origin, world
+    coordinates are CS0 coordinates, as 003 §V gives its T1 target.
+    """
+    spec = mujoco.MjSpec.from_file(str(BAXTER.xml_path))
+    for side in ("left", "right"):
+        # Arms under control never sleep (the policy belongs to the root of each moving tree).
+        spec.joint(f"{side}/{BAXTER_JOINTS[0]}").parent.sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
+    frame = scene.worldbody.add_frame(pos=list(pos))
+    frame.attach_body(spec.body(BAXTER.root_body), "", "")
