@@ -1,10 +1,16 @@
 """The autonomy hook: what turns the decoded operator state into robot references.
 
-The env holds an ordered chain of autonomy layers. The first is the direct mapping (by default
-:class:`IndependentDualArm`, 000 §III-A eq. 4-7); every later layer receives the operator state
-and the references produced so far and returns new ones. Shared-autonomy schemes are Gymnasium
-wrappers that install a layer here (``env.unwrapped.install_autonomy(layer)``), so they stack and
-appear in ``env.spec``.
+The env holds an ordered chain of autonomy layers. The first is the interface's direct mapping
+(:class:`IndependentDualArm`, 000 §III-A eq. 4-7, for the armbands; :class:`DirectDeviceMapping`,
+003 §IV-C, for the haptic devices); every later layer receives the operator state and the
+references produced so far and returns new ones. Shared-autonomy schemes are Gymnasium wrappers
+that install a layer here (``env.unwrapped.install_autonomy(layer)``), so they stack and appear
+in ``env.spec``.
+
+A layer may also shape what the operator's devices render: an optional method
+``render_feedback(raw, rendered) -> rendered`` receives the interface's feedback of this step
+(``interface.feedback_layout``) and what earlier layers render, and returns what is rendered
+(the haptic assistance of 003 is such a layer; without one, devices render nothing).
 """
 
 from __future__ import annotations
@@ -15,6 +21,8 @@ from typing import Protocol
 import numpy as np
 
 from bimanual_gym.control.impedance import ArmTargets
+from bimanual_gym.control.kinematic import JointReference, PoseReference
+from bimanual_gym.interface.haptic_devices import FalconMode
 from bimanual_gym.interface.operator_state import OperatorState
 from bimanual_gym.interface.stiffness import StiffnessRange
 
@@ -61,6 +69,32 @@ class IndependentDualArm:
                 stiffness=self.stiffness_range.diagonal(state.stiffness_index),
             )
             for side, state in operator.items()
+        }
+
+
+class DirectDeviceMapping:
+    """003 §IV-C: the Falcon's pose command drives the left end effector in task space (the
+    active half of the pose only: "in pos control mode e_o = 0", 003 §V), the Omni's joint
+    command the right arm in joint space; a released deadman holds the arm."""
+
+    name = "direct_device_mapping"
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(
+        self, operator: Mapping[str, object], targets: Mapping[str, object]
+    ) -> dict[str, object]:
+        left, right = operator["left"], operator["right"]
+        return {
+            "left": PoseReference(
+                pos=left.pos_m,
+                quat_wxyz=left.quat_wxyz,
+                engaged=left.engaged,
+                track_position=left.mode is FalconMode.POSITION,
+                track_orientation=left.mode is FalconMode.ORIENTATION,
+            ),
+            "right": JointReference(q_rad=right.q_rad, engaged=right.engaged),
         }
 
 

@@ -143,6 +143,9 @@ class ImpedanceArms:
     def sides(self) -> tuple[str, ...]:
         return tuple(m.side for m in self.mounts)
 
+    def new_spec(self) -> mujoco.MjSpec:
+        return mujoco.MjSpec()
+
     def build(self, spec: mujoco.MjSpec) -> None:
         for mount in self.mounts:
             attach_arm(spec, self.arm, mount)

@@ -19,7 +19,8 @@ errors" and closes only a kinematic loop around them:
 Our readings: e_o is the rotation vector of q_d q^-1 (world frame); de/dt is the backward
 difference of e over the control period (on the error, as eq. 5 is written; its memory is
 cleared when an arm is engaged or its mode changes, so a re-anchored reference gives no
-derivative kick); q̇_d is clipped to Baxter's joint velocity limits (URDF).
+derivative kick); q̇_d is scaled down as a whole where a joint would exceed Baxter's velocity
+limits (URDF), so the end effector keeps its direction of motion.
 
 **Deadman**: a reference with ``engaged`` False makes u = 0: the servo references stop where they
 are, so the arm "stopped immediately and kept still" (003 §IV-C.1).
@@ -107,7 +108,7 @@ class KinematicConfig:
     left: PidGains = LEFT_TASK_GAINS
     right: PidGains = RIGHT_JOINT_GAINS
     servo: ServoConfig = ServoConfig()
-    dls_damping: float = 0.05
+    dls_damping: float = 0.01
     null_gain: float = 0.5
 
     def __post_init__(self) -> None:
@@ -201,7 +202,8 @@ class KinematicPid:
                 qd = self._joint_space(data, side, ref)
             else:
                 raise TypeError(f"{side}: no kinematic reference type {type(ref).__name__}")
-            qd = np.clip(qd, -self._vmax, self._vmax)
+            # Velocity limits: the whole vector scaled down, so the motion keeps its direction.
+            qd = qd / max(1.0, float(np.max(np.abs(qd) / self._vmax)))
             data.ctrl[self._act[side]] = qd
             self.velocity[side] = qd
 

@@ -5,10 +5,14 @@ from __future__ import annotations
 import gymnasium as gym
 
 from bimanual_gym.control.impedance import ImpedanceConfig
+from bimanual_gym.control.kinematic import KinematicConfig
 from bimanual_gym.envs.box_pick_place import BoxPickPlace, BoxPickPlaceConfig
 from bimanual_gym.envs.box_rotate import BoxRotate, BoxRotateConfig
 from bimanual_gym.envs.box_tilt import BoxTilt, BoxTiltConfig
 from bimanual_gym.envs.teleop_env import Task, TeleopEnv
+from bimanual_gym.envs.whiteboard import RIGHT_Q_HOME, Whiteboard, WhiteboardConfig
+from bimanual_gym.interface.haptic_devices import FalconConfig, OmniConfig
+from bimanual_gym.interface.haptic_teleop import HAPTIC_SAMPLE_PERIOD_S, HapticDevices
 from bimanual_gym.interface.myo_armbands import MYO_SAMPLE_PERIOD_S, MyoArmbands, MyoConfig
 
 NAMESPACE = "bimanual_gym"
@@ -69,6 +73,78 @@ def make_box_tilt(
     return _myo_env(BoxTilt(task), operator, impedance, render_mode, width, height)
 
 
+def whiteboard_omni_config(**kwargs: float) -> OmniConfig:
+    """The Omni map of the whiteboard tasks: the middle of its ranges is the right arm's start
+    posture (e0 held at its start angle, 003 §IV-C.2)."""
+    return OmniConfig.centred_at(RIGHT_Q_HOME, **kwargs)
+
+
+def _whiteboard_env(
+    subtasks: tuple[str, ...],
+    task: WhiteboardConfig | None,
+    falcon: FalconConfig | None,
+    omni: OmniConfig | None,
+    controller: KinematicConfig | None,
+    render_mode: str | None,
+    width: int,
+    height: int,
+) -> TeleopEnv:
+    """A 003 task: Baxter under kinematic PID, the Falcon on the left arm, the Omni on the right."""
+    if task is None:
+        task = WhiteboardConfig(subtasks=subtasks)
+    elif task.subtasks != subtasks:
+        raise ValueError(f"this env's subtasks are {subtasks}, the config has {task.subtasks}")
+    return TeleopEnv(
+        Whiteboard(task),
+        HapticDevices(falcon, omni if omni is not None else whiteboard_omni_config()),
+        controller=controller,
+        render_mode=render_mode,
+        width=width,
+        height=height,
+    )
+
+
+def make_whiteboard_pose(
+    task: WhiteboardConfig | None = None,
+    falcon: FalconConfig | None = None,
+    omni: OmniConfig | None = None,
+    controller: KinematicConfig | None = None,
+    render_mode: str | None = None,
+    width: int = 320,
+    height: int = 240,
+) -> TeleopEnv:
+    """003 T1: place the whiteboard at the reference pose with the Falcon."""
+    return _whiteboard_env(("pose",), task, falcon, omni, controller, render_mode, width, height)
+
+
+def make_whiteboard_wipe(
+    task: WhiteboardConfig | None = None,
+    falcon: FalconConfig | None = None,
+    omni: OmniConfig | None = None,
+    controller: KinematicConfig | None = None,
+    render_mode: str | None = None,
+    width: int = 320,
+    height: int = 240,
+) -> TeleopEnv:
+    """003 T2: wipe the pattern off the board (held at the reference pose) with the Omni."""
+    return _whiteboard_env(("wipe",), task, falcon, omni, controller, render_mode, width, height)
+
+
+def make_whiteboard_clean(
+    task: WhiteboardConfig | None = None,
+    falcon: FalconConfig | None = None,
+    omni: OmniConfig | None = None,
+    controller: KinematicConfig | None = None,
+    render_mode: str | None = None,
+    width: int = 320,
+    height: int = 240,
+) -> TeleopEnv:
+    """003 T1 then T2 with both devices: place the board, then wipe it."""
+    return _whiteboard_env(
+        ("pose", "wipe"), task, falcon, omni, controller, render_mode, width, height
+    )
+
+
 def _register(name: str, entry_point: str, time_limit_s: float, period_s: float) -> None:
     env_id = f"{NAMESPACE}/{name}-v0"
     if env_id not in gym.registry:
@@ -83,6 +159,17 @@ for _name, _factory, _config in (
     ("BoxTilt", "make_box_tilt", BoxTiltConfig),
 ):
     _register(_name, f"bimanual_gym.envs:{_factory}", _config().time_limit_s, MYO_SAMPLE_PERIOD_S)
+for _name, _factory in (
+    ("WhiteboardPose", "make_whiteboard_pose"),
+    ("WhiteboardWipe", "make_whiteboard_wipe"),
+    ("WhiteboardClean", "make_whiteboard_clean"),
+):
+    _register(
+        _name,
+        f"bimanual_gym.envs:{_factory}",
+        WhiteboardConfig().time_limit_s,
+        HAPTIC_SAMPLE_PERIOD_S,
+    )
 
 __all__ = [
     "BoxPickPlace",
@@ -92,7 +179,13 @@ __all__ = [
     "BoxTilt",
     "BoxTiltConfig",
     "TeleopEnv",
+    "Whiteboard",
+    "WhiteboardConfig",
     "make_box_pick_place",
     "make_box_rotate",
     "make_box_tilt",
+    "make_whiteboard_clean",
+    "make_whiteboard_pose",
+    "make_whiteboard_wipe",
+    "whiteboard_omni_config",
 ]

@@ -3,21 +3,34 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Protocol
 
 import mujoco
+
+
+class RobotsBuilder(Protocol):
+    floor_z: float
+
+    def new_spec(self) -> mujoco.MjSpec:
+        """The spec the scene starts from (empty, or a robot file that names its own parts)."""
+        ...
+
+    def build(self, spec: mujoco.MjSpec) -> None: ...
+
 
 # Physics at 1 kHz: the Panda's (and Justin's) torque control loop rate (DESIGN.md "Timing").
 PHYSICS_TIMESTEP_S = 0.001
 
 
 def build_scene(
-    add_robots: Callable[[mujoco.MjSpec], None],
+    robots: RobotsBuilder,
     add_props: Callable[[mujoco.MjSpec], None],
     name: str,
-    floor_z: float = -0.75,
 ) -> mujoco.MjModel:
-    """Compile a scene: floor (at ``floor_z`` [m]) and lights, ``add_robots``, ``add_props``."""
-    spec = mujoco.MjSpec()
+    """Compile a scene: the robots' spec, floor (at ``robots.floor_z`` [m]) and lights, the
+    robots' own additions (``robots.build``: arms, controller actuators), then ``add_props``."""
+    spec = robots.new_spec()
+    floor_z = robots.floor_z
     spec.modelname = name
     spec.option.timestep = PHYSICS_TIMESTEP_S
     # Props at rest sleep (their contacts cost nothing until something awake touches them);
@@ -42,6 +55,6 @@ def build_scene(
         pos=[0.0, 0.0, floor_z],
         rgba=[0.35, 0.38, 0.42, 1.0],
     )
-    add_robots(spec)
+    robots.build(spec)
     add_props(spec)
     return spec.compile()

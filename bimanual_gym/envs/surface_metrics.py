@@ -82,6 +82,16 @@ METRIC_KEYS = (
 )
 
 
+# Which metrics 003 computes in which task (§V-A: "only in T1" / "only in T2"; Figs. 9, 11, 13).
+T1_METRIC_KEYS = METRIC_KEYS[:8]
+T2_METRIC_KEYS = (
+    "duration_s",
+    "max_linear_jerk_m_s3",
+    "max_angular_jerk_rad_s3",
+    *METRIC_KEYS[8:],
+)
+
+
 def _t1_target_quat() -> tuple[float, ...]:
     return tuple(float(v) for v in rpy_to_quat_wxyz(np.array(T1_TARGET_RPY_RAD)))
 

@@ -81,6 +81,10 @@ class Robots(Protocol):
     sides: tuple[str, ...]
     floor_z: float  # [m], below the world frame: where the robots' stands end
 
+    def new_spec(self) -> mujoco.MjSpec:
+        """The spec a scene starts from: empty, or a robot file that names its own parts."""
+        ...
+
     def build(self, spec: mujoco.MjSpec) -> None:
         """Attach the robots and their controller's actuators to the scene."""
 
@@ -160,7 +164,7 @@ class TeleopEnv(gym.Env):
         self.interface = interface
         self.render_mode = render_mode
         robots = task.robots
-        self.model = build_scene(robots.build, task.build, task.name, robots.floor_z)
+        self.model = build_scene(robots, task.build, task.name)
         self.data = mujoco.MjData(self.model)
         self.dt = interface.sample_period_s
         self.substeps = round(self.dt / self.model.opt.timestep)

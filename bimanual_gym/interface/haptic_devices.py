@@ -33,12 +33,14 @@ elongation from the resting position".)
 the idea, not the algorithm. Ours: three hypotheses, one per handle axis; each one's evidence is
 the handle's net travel along its axis since the map was anchored; the leading hypothesis is
 accepted once its travel reaches ``intention_min_travel_m`` and is ``intention_dominance`` times
-the runner-up's. The lock lasts until the deadman is released, the mode changes or the handle
-leaves the lock line by more than ``unlock_travel_m`` (the operator overpowers the field to
-choose another axis; the map is then re-anchored and prediction starts again). With
-``lock_command`` (default) the commanded orientation itself moves only about the locked axis —
-the limit of an operator who yields to the field; set it False for the purely haptic lock of 003
-(the command is eq. 12 unchanged and only the force constrains the hand).
+the runner-up's. The lock lasts for one motion: until the handle rests (slower than
+``rest_speed_m_s`` for ``rest_unlock_s``: the motion is over, the next may take another axis),
+the deadman is released, the mode changes or the handle leaves the lock line by more than
+``unlock_travel_m`` (the operator overpowers the field to choose another axis); prediction then
+starts again from where the handle is. With ``lock_command`` the commanded orientation itself
+moves only about the locked axis — the limit of an operator who yields to the field. The
+default (False) is the purely haptic lock of
+003: the command is eq. 12 unchanged and only the force constrains the hand.
 
 **Omni (right arm, eraser).** 6 joint angles + 2 buttons (deadman, gripper; 003 §IV-C.2, Fig. 5b).
 Joint map q_d = E q_p + f (003 eq. 14-15): E is 7×6 with one ±1 per column, the Omni's six
@@ -287,7 +289,9 @@ class FalconConfig:
       pitch and yaw.
     * intention prediction: ``intention_min_travel_m`` = 5 mm (≈ 80× the Falcon's 400 dpi
       resolution, 0.15 rad of rotation), ``intention_dominance`` = 2, ``unlock_travel_m`` = 2 cm
-      (where the perpendicular field, K C = 450 N/m on the handle, saturates the Falcon's 8.9 N).
+      (where the perpendicular field, K C = 450 N/m on the handle, saturates the Falcon's 8.9 N);
+      a lock ends when the handle rests: slower than ``rest_speed_m_s`` = 5 mm/s (a stationary
+      hand's drift) for ``rest_unlock_s`` = 0.3 s (longer than the pauses inside one motion).
     * ``max_force_n``: the Falcon's peak force (datasheet). ``sample_period_s``: the device
       sample period, used for ė in eq. 13 when D > 0 (the env's 20 ms operator step).
     """
@@ -301,7 +305,9 @@ class FalconConfig:
     intention_min_travel_m: float = 0.005
     intention_dominance: float = 2.0
     unlock_travel_m: float = 0.02
-    lock_command: bool = True
+    rest_speed_m_s: float = 0.005
+    rest_unlock_s: float = 0.3
+    lock_command: bool = False
     max_force_n: float = FALCON_MAX_FORCE_N
     sample_period_s: float = 0.02
 
@@ -314,6 +320,7 @@ class FalconConfig:
         _check_positive(
             self, ("intention_min_travel_m", "unlock_travel_m", "max_force_n", "sample_period_s")
         )
+        _check_nonneg(self, ("rest_speed_m_s", "rest_unlock_s"))
         if not (math.isfinite(self.intention_dominance) and self.intention_dominance >= 1.0):
             raise ValueError(f"intention_dominance must be >= 1, got {self.intention_dominance!r}")
 
@@ -367,6 +374,8 @@ class FalconInterface:
         self._prev_error: np.ndarray | None = None
 
     def _clear_lock(self) -> None:
+        self._last_handle: np.ndarray | None = None
+        self._rest_s = 0.0
         self._locked_axis: int | None = None
         self._lock_handle = np.zeros(3)
         self._rpy_lock = np.zeros(3)
@@ -432,11 +441,20 @@ class FalconInterface:
 
     def _update_orientation(self, handle: np.ndarray) -> None:
         c = self.config
+        prev, self._last_handle = self._last_handle, handle.copy()
+        if (
+            prev is not None
+            and np.linalg.norm(handle - prev) < c.rest_speed_m_s * c.sample_period_s
+        ):
+            self._rest_s += c.sample_period_s
+        else:
+            self._rest_s = 0.0
         if self._locked_axis is not None:
             off_line = handle - self._lock_handle
             off_line[self._locked_axis] = 0.0
-            if np.linalg.norm(off_line) > c.unlock_travel_m:
-                self._anchor(handle)  # the operator breaks away: hold, then predict again
+            if np.linalg.norm(off_line) > c.unlock_travel_m or self._rest_s >= c.rest_unlock_s:
+                # The operator breaks away or the motion is over: hold, then predict again.
+                self._anchor(handle)
                 return
         self._rpy_raw = affine_map(handle, self._C, self._d)
         if self._locked_axis is None:
@@ -454,6 +472,14 @@ class FalconInterface:
             self._rpy_cmd = rpy
         else:
             self._rpy_cmd = self._rpy_raw.copy()
+
+    def hold(self, ee_pos_m: np.ndarray, ee_quat_wxyz: np.ndarray) -> None:
+        """While disengaged, hold the arm's measured pose (where it stopped when the deadman
+        was released), so that engaging again continues from there without a jump."""
+        if not self._engaged:
+            self._pos_cmd = np.array(ee_pos_m, dtype=float)
+            self._rpy_cmd = quat_wxyz_to_rpy(ee_quat_wxyz)
+            self._rpy_raw = self._rpy_cmd.copy()
 
     def command(self) -> FalconCommand:
         """The pose command after the last update."""
@@ -556,7 +582,15 @@ class OmniConfig:
         """Config whose f maps the middle of the Omni ranges to Baxter's neutral posture."""
         neutral = np.array(BAXTER_NEUTRAL_Q_RAD)
         neutral[BAXTER_HELD_JOINT] = held_e0_rad
-        f = neutral - omni_map_matrix(signs) @ OMNI_CENTRE_RAD
+        return cls.centred_at(tuple(neutral), signs, **kwargs)
+
+    @classmethod
+    def centred_at(
+        cls, q_rad: tuple[float, ...], signs: tuple[int, ...] = (1,) * OMNI_JOINTS, **kwargs: float
+    ) -> OmniConfig:
+        """Config whose f maps the middle of the Omni ranges to the Baxter posture ``q_rad``
+        (its e0 is the held joint's angle)."""
+        f = np.asarray(q_rad, dtype=float) - omni_map_matrix(signs) @ OMNI_CENTRE_RAD
         return cls(signs=tuple(signs), offset_rad=tuple(float(v) for v in f), **kwargs)
 
 
@@ -655,7 +689,11 @@ class OmniInterface:
         self._gripper = bool(gripper)
         if self._engaged:
             self._q_cmd = omni_joint_map(clean[self._q_slice], self.E, self.f)
-        return OmniCommand(self._q_cmd.copy(), self._engaged, self._gripper), faults
+        return self.command(), faults
+
+    def command(self) -> OmniCommand:
+        """The joint command after the last update."""
+        return OmniCommand(self._q_cmd.copy(), self._engaged, self._gripper)
 
 
 def _hold_dropouts(

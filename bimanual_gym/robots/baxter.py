@@ -1,8 +1,9 @@
 """Rethink Baxter (``assets/baxter/baxter.xml``, both arms in one file) and mounting it.
 
-The file already names every arm element ``left/...`` / ``right/...``, so a scene attaches its
-root body once, without a prefix; :data:`BAXTER` lists the per-arm names (before the side
-prefix) the rest of the package needs, as :data:`~bimanual_gym.robots.panda.PANDA` does.
+The file already names every arm element ``left/...`` / ``right/...``, so a scene starts from it
+(:func:`baxter_spec`) instead of attaching it under a prefix; :data:`BAXTER` lists the per-arm
+names (before the side prefix) the rest of the package needs, as
+:data:`~bimanual_gym.robots.panda.PANDA` does.
 """
 
 from __future__ import annotations
@@ -30,15 +31,12 @@ BAXTER = ArmModel(
 )
 
 
-def attach_baxter(scene: mujoco.MjSpec, pos: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
-    """Attach Baxter's torso (with both arms) to ``scene``'s world body at ``pos`` [m].
-
-    The torso frame is 003's robot base frame CS0 (Fig. 2); at the world origin, world
-    coordinates are CS0 coordinates, as 003 §V gives its T1 target.
-    """
+def baxter_spec() -> mujoco.MjSpec:
+    """Baxter's file as the spec a scene starts from: its torso frame is the world origin, 003's
+    robot base frame CS0 (Fig. 2), so world coordinates are CS0 coordinates, as 003 §V gives its
+    T1 target. (The file already names both arms' parts ``left/...``, ``right/...``.)"""
     spec = mujoco.MjSpec.from_file(str(BAXTER.xml_path))
     for side in ("left", "right"):
         # Arms under control never sleep (the policy belongs to the root of each moving tree).
         spec.joint(f"{side}/{BAXTER_JOINTS[0]}").parent.sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
-    frame = scene.worldbody.add_frame(pos=list(pos))
-    frame.attach_body(spec.body(BAXTER.root_body), "", "")
+    return spec

@@ -1,6 +1,7 @@
 """Shared-autonomy layers as Gymnasium wrappers, and learning-friendly wrappers."""
 
 from bimanual_gym.wrappers.autonomy_wrapper import AutonomyWrapper
+from bimanual_gym.wrappers.haptic_assistance import HapticAssistance
 from bimanual_gym.wrappers.synergistic import SynergisticSingleArm
 
-__all__ = ["AutonomyWrapper", "SynergisticSingleArm"]
+__all__ = ["AutonomyWrapper", "HapticAssistance", "SynergisticSingleArm"]

@@ -1,0 +1,530 @@
+"""The whiteboard workcell of 003 (Baxter, magnetic whiteboard, eraser with F/T) and its tasks.
+
+003 §IV-A-B: "a magnetic whiteboard attached to a plate with 7 neodymium magnets mounted on
+Baxter's left wrist", "an eraser ... attached as a tool on the right arm ... aligned with the
+eraser, a 6 axes force-torque sensor", "a pattern was painted on the surface of the whiteboard".
+
+* **T1, ``WhiteboardPose-v0``**: bring the whiteboard from its start pose to the reference pose
+  p_d = [0.613, −0.022, 0.201] m, o_d = [2.5, −0.5, −0.7] rad (003 §V) with the Falcon.
+* **T2, ``WhiteboardWipe-v0``**: the board held at the reference pose, wipe the pattern with the
+  eraser through the Omni; ink goes where the eraser passes pressing with 5 to 15 N (003 §IV-A.2:
+  "absolute force above 5 N to start cleaning ... below 15 N to avoid risk of pulling the
+  magnetic whiteboard apart"); the board falls if its magnets let go.
+* **``WhiteboardClean-v0``**: both, one operator on both devices.
+
+Our readings, where 003 is silent (each is a config field):
+
+* **Frames.** Baxter's torso frame is CS0 and the world origin. The board frame CSw sits at the
+  centre of the board's front (wiped) face, z (B_w) its outward normal, x along the board's
+  long side; the eraser frame CSe at the centre of the eraser's felt face, z (B_e) out of the
+  tool (003 eq. 28: a = B_w · B_e = −1 when "the eraser point[s] towards the whiteboard").
+  The left end-effector site ``left/ee`` is where the board's frame is while the magnets hold
+  it, so the Falcon controls CSw; ``right/ee`` is CSe.
+* **Start of T1**: a left-arm posture whose board pose is e_p(0) = 0.66 m and e_o(0) = 2.34 rad
+  from the target — 003 eq. 19's normalisers, so the simulated trial starts where 003's did
+  (``tests/test_whiteboard.py`` checks both to 1 %).
+* **Magnets** (``detach_force_n`` = 32 N): the weld holding the board breaks when the force it
+  carries along the board normal (push or pull) exceeds it. 003 gives no figure but two
+  outcomes that pin one: without assistance F_max = 29.09 ± 9.61 N and 7 of 21 subjects dropped
+  the board, with it F_max = 16.91 ± 9.12 N and 1 of 21. If F_max is normal, the threshold
+  exceeded by a third of the first group is 29.09 + 0.43·9.61 = 33.2 N, by 1/21 of the second
+  16.91 + 1.67·9.12 = 32.1 N: both give ≈ 32 N. Checked once per operator step (20 ms).
+* **Ink**: a wave 4 cm thick across the board (a cell grid of 1 cm, :func:`ink_pattern`). A cell
+  is wiped when, at a step, it lies under the eraser face (within 1 mm of the face plane, so a
+  tilted eraser wipes only the strip it touches) and the axial force is within the bounds.
+  003's wiped surface was graded by eye; ours counts cells.
+* **Force** (003 eq. 24-27): the right flange F/T after gravity compensation (the static weight
+  of hand and eraser removed), as the force the environment applies to the tool in the sensor
+  frame: compression is F_z < 0, as in 003.
+* **T1 success**: the board within ``pose_tolerance_m`` (3 cm) and ``pose_tolerance_rad``
+  (0.1 rad) of the target while the Falcon's deadman is released (003: the trial ends "when
+  the users think the whiteboard is placed in the reference configuration"). **T2 success**:
+  ``wiped_success_pct`` (95 %) of the pattern wiped (003: "when the whiteboard is wiped
+  completely"; the last cells under the eraser's rounded corners are not worth a minute).
+  Failure: the board dropped. t_max = 150 s (003 §V).
+* **Metrics** (003 §V-A, :mod:`~bimanual_gym.envs.surface_metrics`): T1's on the board's pose,
+  T2's on the eraser (pose, force, torque, alignment with the board, wiped cells); the trial
+  starts at the first deadman press (003 §V-A). ``WhiteboardClean`` reports both, prefixed
+  ``pose/`` and ``wipe/``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from bimanual_gym.channels import ChannelLayout, quat, scalar, vec3
+from bimanual_gym.control.kinematic import KinematicConfig, KinematicPid, add_joint_servos
+from bimanual_gym.envs import surface_metrics as sm
+from bimanual_gym.envs.workcell import StepOutcome, outcome_terms
+from bimanual_gym.geometry import mat_to_quat
+from bimanual_gym.robots.baxter import BAXTER, baxter_spec
+
+# --- the workcell ------------------------------------------------------------------------------
+BOARD_HALF_M = (0.15, 0.11)  # a 30 x 22 cm board (003 does not give its size)
+BOARD_THICKNESS_M = 0.008
+BOARD_MASS_KG = 0.4
+PLATE_HALF_M = (0.045, 0.045, 0.005)  # the magnet plate on the left hand, 1 cm thick
+BOARD_FACE_Z_M = 2 * PLATE_HALF_M[2] + BOARD_THICKNESS_M  # CSw in the left hand frame
+FT_BODY = (0.035, 0.015)  # F/T sensor housing on the right hand: radius, half length [m]
+ERASER_HALF_M = (0.06, 0.025, 0.0175)  # felt face 12 x 5 cm
+ERASER_FACE_Z_M = 2 * FT_BODY[1] + 2 * ERASER_HALF_M[2]  # CSe in the right hand frame
+ERASER_MASS_KG = 0.15
+FT_BODY_MASS_KG = 0.2
+CELL_M = 0.01
+WIPE_GAP_M = 0.001
+DETACH_FORCE_N = 32.0
+# Baxter's pedestal: the floor is 0.93 m below the torso frame (baxter.xml).
+FLOOR_Z_M = -0.93
+
+# Start postures [rad] (s0 s1 e0 e1 w0 w1 w2), found offline by IK and checked in the tests:
+# the board at e_p(0) = 0.66 m, e_o(0) = 2.34 rad from the T1 target (near Rethink's neutral);
+# the board at the target (T2); the eraser 18 cm off the board centre, facing it, e0 = 1.0 rad
+# held (003 §IV-C.2 freezes Baxter's e0; 1.0 rad keeps the whole board within reach).
+LEFT_Q_START = (-0.2985, -0.6625, -0.1711, 0.6868, 0.0039, 1.191, 0.2087)
+LEFT_Q_TARGET = (-0.426725, -0.768932, -0.75039, 1.744057, -0.421179, 0.731091, -2.158723)
+RIGHT_Q_HOME = (-0.025007, 0.693867, 1.0, 0.833786, 0.565207, 1.865996, -0.0688)
+ERASER_STANDOFF_M = 0.18
+
+
+def ink_pattern() -> tuple[np.ndarray, np.ndarray]:
+    """The painted pattern: (cell centres in the board frame [m], (n, 2); the full grid's
+    mask (nx, ny)). A sine wave of amplitude 5 cm and one period across the board, 4 cm thick."""
+    hx, hy = BOARD_HALF_M
+    xs = np.arange(-hx + CELL_M / 2, hx, CELL_M)
+    ys = np.arange(-hy + CELL_M / 2, hy, CELL_M)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    span = 2 * (hx - 0.02)
+    wave = 0.05 * np.sin(2 * np.pi * (gx + hx - 0.02) / span)
+    mask = (np.abs(gy - wave) <= 0.02) & (np.abs(gx) <= hx - 0.02)
+    return np.column_stack([gx[mask], gy[mask]]), mask
+
+
+@dataclass(frozen=True)
+class BaxterArms:
+    """Baxter with both arms under 003's kinematic PID: the ``Robots`` of the whiteboard tasks."""
+
+    arm = BAXTER
+    sides: tuple[str, ...] = ("left", "right")
+    floor_z: float = FLOOR_Z_M
+    servo_config: KinematicConfig = field(default_factory=KinematicConfig)
+
+    def new_spec(self) -> mujoco.MjSpec:
+        return baxter_spec()
+
+    def build(self, spec: mujoco.MjSpec) -> None:
+        add_joint_servos(spec, self.sides, self.servo_config.servo)
+
+    def controller(self, model: mujoco.MjModel, config: KinematicConfig | None) -> KinematicPid:
+        return KinematicPid(model, self.sides, config)
+
+
+def add_tools(spec: mujoco.MjSpec, pattern_xy: np.ndarray) -> None:
+    """Magnet plate + whiteboard (free body welded to the plate, with its ink) and eraser."""
+    hand = spec.body("left/hand")
+    hand.add_geom(
+        name="left/plate",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=list(PLATE_HALF_M),
+        pos=[0.0, 0.0, PLATE_HALF_M[2]],
+        rgba=[0.5, 0.5, 0.55, 1.0],
+        mass=0.3,
+    )
+    spec.site("left/ee").pos = [0.0, 0.0, BOARD_FACE_Z_M]
+    # gravcomp: Baxter's controller is told its payload (the board, like the eraser, is in its
+    # gravity model); switched off when the magnets let go, so a dropped board falls.
+    board = spec.worldbody.add_body(name="board", pos=[0.0, 0.0, 1.0], gravcomp=1.0)
+    board.sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
+    board.add_freejoint(name="board")
+    hx, hy = BOARD_HALF_M
+    board.add_geom(
+        name="board",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[hx, hy, BOARD_THICKNESS_M / 2],
+        pos=[0.0, 0.0, -BOARD_THICKNESS_M / 2],
+        rgba=[0.95, 0.95, 0.95, 1.0],
+        mass=BOARD_MASS_KG,
+        friction=[0.3, 0.005, 0.0001],
+    )
+    board.add_site(name="board", group=4)
+    for k, (x, y) in enumerate(pattern_xy):
+        board.add_geom(
+            name=f"ink{k}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[CELL_M / 2, CELL_M / 2, 0.0002],
+            pos=[float(x), float(y), 0.0002],
+            contype=0,
+            conaffinity=0,
+            mass=0.0,
+            group=1,
+            rgba=[0.1, 0.2, 0.7, 1.0],
+        )
+    spec.add_exclude(bodyname1="board", bodyname2="left/hand")
+    weld = spec.add_equality(
+        name="magnets",
+        type=mujoco.mjtEq.mjEQ_WELD,
+        objtype=mujoco.mjtObj.mjOBJ_BODY,
+        name1="board",
+        name2="left/hand",
+        solref=[0.004, 1.0],
+    )
+    # data: anchor (3), relpose = body2's pose in body1's frame (pos 3, quat 4), torquescale.
+    weld.data = [0.0, 0.0, 0.0, 0.0, 0.0, -BOARD_FACE_Z_M, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+
+    rhand = spec.body("right/hand")
+    tool = rhand.add_body(name="right/eraser", pos=[0.0, 0.0, 0.0], gravcomp=1.0)
+    tool.add_geom(
+        name="right/ft_housing",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[FT_BODY[0], FT_BODY[1]],
+        pos=[0.0, 0.0, FT_BODY[1]],
+        rgba=[0.3, 0.3, 0.3, 1.0],
+        mass=FT_BODY_MASS_KG,
+    )
+    ex, ey, ez = ERASER_HALF_M
+    tool.add_geom(
+        name="right/eraser",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[ex, ey, ez],
+        pos=[0.0, 0.0, 2 * FT_BODY[1] + ez],
+        rgba=[0.15, 0.15, 0.15, 1.0],
+        mass=ERASER_MASS_KG,
+        friction=[0.4, 0.005, 0.0001],
+        # Felt: a softer contact than the default (≈ 5 mm of compression at 15 N).
+        solref=[0.01, 1.0],
+    )
+    spec.site("right/ee").pos = [0.0, 0.0, ERASER_FACE_Z_M]
+
+
+@dataclass(frozen=True)
+class WhiteboardConfig:
+    """The task variant and our readings of 003 (module docstring)."""
+
+    subtasks: tuple[str, ...] = ("pose",)  # "pose" (T1), "wipe" (T2), or both
+    time_limit_s: float = sm.T_MAX_S
+    detach_force_n: float = DETACH_FORCE_N
+    pose_tolerance_m: float = 0.03
+    pose_tolerance_rad: float = 0.1
+    wiped_success_pct: float = 95.0
+    metrics: sm.SurfaceMetricsConfig = field(default_factory=sm.SurfaceMetricsConfig)
+
+    def __post_init__(self) -> None:
+        if not self.subtasks or any(t not in ("pose", "wipe") for t in self.subtasks):
+            raise ValueError(
+                f"subtasks must be a non-empty subset of ('pose', 'wipe'): {self.subtasks}"
+            )
+        for name in ("time_limit_s", "detach_force_n", "pose_tolerance_m", "pose_tolerance_rad"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if not 0.0 < self.wiped_success_pct <= 100.0:
+            raise ValueError(f"wiped_success_pct must be in (0, 100], got {self.wiped_success_pct}")
+
+
+@dataclass
+class _Episode:
+    attached: bool = True
+    success: bool = False
+    started: dict[str, bool] = field(default_factory=lambda: {"pose": False, "wipe": False})
+    wiped_cells: np.ndarray | None = None
+    last_wiped_pct: float = 0.0
+
+
+@dataclass(frozen=True)
+class ToolReading:
+    """One step's reading of both tools (003's quantities)."""
+
+    board_pos: np.ndarray
+    board_quat: np.ndarray
+    eraser_pos: np.ndarray
+    eraser_quat: np.ndarray
+    force_n: np.ndarray  # on the eraser, F/T frame, gravity-compensated, compression F_z < 0
+    torque_nm: np.ndarray
+    contact: bool  # eraser touching the board
+    alignment: float  # a(t) = B_w · B_e, 003 eq. 28
+    magnet_force_n: float  # along the board normal, carried by the weld
+
+
+class Whiteboard:
+    """003's whiteboard tasks on Baxter (module docstring); ``config.subtasks`` picks T1/T2."""
+
+    robots = BaxterArms()
+
+    def __init__(self, config: WhiteboardConfig | None = None) -> None:
+        self.config = config if config is not None else WhiteboardConfig()
+        c = self.config
+        self.subtasks = c.subtasks
+        self.name = {("pose",): "WhiteboardPose", ("wipe",): "WhiteboardWipe"}.get(
+            c.subtasks, "WhiteboardClean"
+        )
+        self.time_limit_s = c.time_limit_s
+        self.pattern_xy, self.pattern_mask = ink_pattern()
+        left = LEFT_Q_TARGET if c.subtasks == ("wipe",) else LEFT_Q_START
+        self.home_joint_positions = {"left": np.array(left), "right": np.array(RIGHT_Q_HOME)}
+        self.home_hand_poses: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.target_pos = np.array(c.metrics.target_pos_m)
+        self.target_quat = np.array(c.metrics.target_quat_wxyz)
+        self.observation_layout = ChannelLayout(
+            [
+                vec3("board/pos", unit="m (CS0)"),
+                quat("board/quat"),
+                scalar("board/attached", 0.0, 1.0, unit="1 held by the magnets"),
+                scalar("board/position_error", 0.0, unit="m, 003 eq. 17"),
+                scalar("board/orientation_error", 0.0, np.pi, unit="rad, 003 eq. 18"),
+                vec3("eraser/force", unit="N on the tool, F/T frame, compression z < 0"),
+                vec3("eraser/torque", unit="N m, F/T frame"),
+                scalar("eraser/contact", 0.0, 1.0, unit="1 touching the board"),
+                scalar("eraser/alignment", -1.0, 1.0, unit="a = B_w.B_e, 003 eq. 28"),
+                scalar("ink/wiped", 0.0, 100.0, unit="% of the pattern"),
+            ]
+        )
+        self._metrics = {t: sm.SurfaceMetrics(c.metrics, pattern=None) for t in c.subtasks}
+        self._episode = _Episode()
+
+    # -- scene --------------------------------------------------------------------------------
+    def build(self, spec: mujoco.MjSpec) -> None:
+        add_tools(spec, self.pattern_xy)
+        world = spec.worldbody
+        # The reference pose as a ghost board (003 §IV-D: "a virtual model of the whiteboard was
+        # placed in the target configuration, as a visual aid").
+        hx, hy = BOARD_HALF_M
+        world.add_geom(
+            name="target_board",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[hx, hy, 0.001],
+            pos=list(self.target_pos),
+            quat=list(self.target_quat),
+            contype=0,
+            conaffinity=0,
+            group=2,
+            rgba=[0.2, 0.8, 0.3, 0.25],
+        )
+        world.add_camera(
+            name="overview", pos=[2.0, 0.0, 0.9], xyaxes=[0.0, 1.0, 0.0, -0.35, 0.0, 0.94]
+        )
+        world.add_camera(  # 003 §IV-D: Baxter's front (chest) camera
+            name="front", pos=[0.25, 0.0, 0.55], xyaxes=[0.0, -1.0, 0.0, 0.6, 0.0, 0.8]
+        )
+
+    def bind(self, model: mujoco.MjModel) -> None:
+        self._board_body = model.body("board").id
+        joint = model.joint("board").id
+        self._board_qpos = slice(model.jnt_qposadr[joint], model.jnt_qposadr[joint] + 7)
+        self._board_dof = slice(model.jnt_dofadr[joint], model.jnt_dofadr[joint] + 6)
+        self._weld = model.equality("magnets").id
+        self._left_hand = model.body("left/hand").id
+        self._right_hand = model.body("right/hand").id
+        self._eraser_site = model.site("right/ee").id
+        self._ft_site = model.site("right/flange").id
+        self._eraser_geom = model.geom("right/eraser").id
+        self._board_geom = model.geom("board").id
+        self._ink_geoms = np.array([model.geom(f"ink{k}").id for k in range(len(self.pattern_xy))])
+        self._ink_rgba = model.geom_rgba[self._ink_geoms].copy()
+        f = model.sensor("right/ft_force")
+        t = model.sensor("right/ft_torque")
+        self._ft = (slice(f.adr[0], f.adr[0] + 3), slice(t.adr[0], t.adr[0] + 3))
+        # Gravity compensation of the right F/T: the weight of what hangs past the sensor (hand
+        # and tool) and where its centre of mass sits in the sensor frame (rigid: constant).
+        scratch = mujoco.MjData(model)
+        mujoco.mj_forward(model, scratch)
+        self._tool_mass = float(model.body_subtreemass[self._right_hand])
+        R = scratch.site_xmat[self._ft_site].reshape(3, 3)
+        self._tool_com = R.T @ (
+            scratch.subtree_com[self._right_hand] - scratch.site_xpos[self._ft_site]
+        )
+        self._gravity = model.opt.gravity.copy()
+        self._cells3 = np.column_stack([self.pattern_xy, np.zeros(len(self.pattern_xy))])
+        self._model = model
+        # The start poses of the end effectors (what the Falcon holds at reset).
+        for side, q in self.home_joint_positions.items():
+            ids = [model.joint(f"{side}/{j}").id for j in BAXTER.joints]
+            scratch.qpos[model.jnt_qposadr[ids]] = q
+        mujoco.mj_kinematics(model, scratch)
+        for side in ("left", "right"):
+            site = model.site(f"{side}/ee").id
+            self.home_hand_poses[side] = (
+                scratch.site_xpos[site].copy(),
+                mat_to_quat(scratch.site_xmat[site].reshape(3, 3)),
+            )
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
+        # The board on the plate: its pose from the left hand's (forward kinematics first).
+        mujoco.mj_kinematics(model, data)
+        R = data.xmat[self._left_hand].reshape(3, 3)
+        pos = data.xpos[self._left_hand] + R[:, 2] * BOARD_FACE_Z_M
+        data.qpos[self._board_qpos] = [*pos, *mat_to_quat(R)]
+        data.eq_active[self._weld] = 1
+        model.body_gravcomp[self._board_body] = 1.0
+        model.geom_rgba[self._ink_geoms] = self._ink_rgba
+        self._episode = _Episode(wiped_cells=np.zeros(len(self.pattern_xy), dtype=bool))
+        for metrics in self._metrics.values():
+            metrics.reset()
+
+    # -- per step -----------------------------------------------------------------------------
+    def read(self, data: mujoco.MjData) -> ToolReading:
+        """Both tools' poses, the eraser's compensated wrench, contact, alignment, magnet load."""
+        board_pos = data.xpos[self._board_body].copy()
+        board_quat = data.xquat[self._board_body].copy()
+        eraser_pos = data.site_xpos[self._eraser_site].copy()
+        eraser_R = data.site_xmat[self._eraser_site].reshape(3, 3)
+        R_ft = data.site_xmat[self._ft_site].reshape(3, 3)
+        # MuJoCo's force/torque sensors give what the wrist exerts on hand + tool (sensor
+        # frame); at rest that is the weight held up, −m g. The environment's force on the tool
+        # is the rest of it, with the sign flipped: F_ext = −(F − F_rest).
+        hold = -self._tool_mass * (R_ft.T @ self._gravity)
+        force = -(data.sensordata[self._ft[0]] - hold)
+        torque = -(data.sensordata[self._ft[1]] - np.cross(self._tool_com, hold))
+        board_R = data.xmat[self._board_body].reshape(3, 3)
+        alignment = float(board_R[:, 2] @ eraser_R[:, 2])
+        return ToolReading(
+            board_pos=board_pos,
+            board_quat=board_quat,
+            eraser_pos=eraser_pos,
+            eraser_quat=mat_to_quat(eraser_R),
+            force_n=force,
+            torque_nm=torque,
+            contact=self._touching(data),
+            alignment=alignment,
+            magnet_force_n=self._magnet_force(data, board_R[:, 2]),
+        )
+
+    def _touching(self, data: mujoco.MjData) -> bool:
+        pair = {self._eraser_geom, self._board_geom}
+        return any({int(c.geom[0]), int(c.geom[1])} == pair for c in data.contact[: data.ncon])
+
+    def _magnet_force(self, data: mujoco.MjData, normal: np.ndarray) -> float:
+        if not data.eq_active[self._weld]:
+            return 0.0
+        rows = np.flatnonzero(
+            (data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+            & (data.efc_id[: data.nefc] == self._weld)
+        )
+        if rows.size < 3:
+            return 0.0
+        return abs(float(data.efc_force[rows[:3]] @ normal))
+
+    def _wipe(self, data: mujoco.MjData, reading: ToolReading) -> np.ndarray:
+        """Cells wiped at this step (mask over the pattern)."""
+        lo, hi = self.config.metrics.force_bounds_n
+        if not (reading.contact and lo <= -reading.force_n[2] <= hi):
+            return np.zeros(len(self.pattern_xy), dtype=bool)
+        board_R = data.xmat[self._board_body].reshape(3, 3)
+        cells = reading.board_pos + self._cells3 @ board_R.T
+        eraser_R = data.site_xmat[self._eraser_site].reshape(3, 3)
+        local = (cells - reading.eraser_pos) @ eraser_R
+        ex, ey, _ = ERASER_HALF_M
+        return (
+            (np.abs(local[:, 0]) <= ex)
+            & (np.abs(local[:, 1]) <= ey)
+            & (local[:, 2] <= WIPE_GAP_M)
+            & (local[:, 2] >= -0.02)
+        )
+
+    def observe(self, data: mujoco.MjData) -> np.ndarray:
+        r = self.read(data)
+        ep = self._episode
+        return np.concatenate(
+            (
+                r.board_pos,
+                r.board_quat,
+                [float(ep.attached)],
+                [float(sm.position_error(r.board_pos, self.target_pos))],
+                [float(sm.orientation_error(r.board_quat, self.target_quat))],
+                r.force_n,
+                r.torque_nm,
+                [float(r.contact)],
+                [r.alignment],
+                [self.wiped_pct()],
+            )
+        )
+
+    def wiped_pct(self) -> float:
+        cells = self._episode.wiped_cells
+        return 0.0 if cells is None or not cells.size else 100.0 * float(cells.mean())
+
+    def evaluate(
+        self, model: mujoco.MjModel, data: mujoco.MjData, operator: dict | None = None
+    ) -> StepOutcome:
+        c, ep = self.config, self._episode
+        r = self.read(data)
+        if ep.attached and r.magnet_force_n > c.detach_force_n:
+            data.eq_active[self._weld] = 0  # the magnets let go; the board falls
+            model.body_gravcomp[self._board_body] = 0.0
+            ep.attached = False
+        newly = self._wipe(data, r) & ~ep.wiped_cells
+        if newly.any():
+            ep.wiped_cells |= newly
+            rgba = model.geom_rgba[self._ink_geoms[newly]]
+            rgba[:, 3] = 0.0
+            model.geom_rgba[self._ink_geoms[newly]] = rgba
+        engaged = {
+            side: bool(getattr(state, "engaged", False)) for side, state in (operator or {}).items()
+        }
+        self._update_metrics(data.time, r, engaged)
+
+        e_p = float(sm.position_error(r.board_pos, self.target_pos))
+        e_o = float(sm.orientation_error(r.board_quat, self.target_quat))
+        wiped = self.wiped_pct()
+        placed = e_p <= c.pose_tolerance_m and e_o <= c.pose_tolerance_rad
+        if self.subtasks == ("pose",):
+            success = placed and not engaged.get("left", False)
+        else:
+            success = wiped >= c.wiped_success_pct
+        failure = None if ep.attached else "board_dropped"
+        success = success and failure is None
+        ep.success |= success
+        terms: dict[str, float] = {}
+        if "pose" in self.subtasks:
+            terms["pose_error"] = -0.02 * (
+                0.5 * e_p / c.metrics.ep0_m + 0.5 * e_o / c.metrics.eo0_rad
+            )
+        if "wipe" in self.subtasks:
+            fz = -float(r.force_n[2])
+            lo, hi = c.metrics.force_bounds_n
+            terms["wiped"] = 0.1 * (wiped - ep.last_wiped_pct)
+            terms["force_in_bounds"] = 0.01 if r.contact and lo <= fz <= hi else 0.0
+            terms["excess_force"] = -0.002 * max(0.0, fz - hi)
+        ep.last_wiped_pct = wiped
+        terms.update(outcome_terms(success, failure))
+        return StepOutcome(reward_terms=terms, success=success, failure=failure)
+
+    def _update_metrics(self, t: float, r: ToolReading, engaged: dict[str, bool]) -> None:
+        ep = self._episode
+        for task, metrics in self._metrics.items():
+            side = "left" if task == "pose" else "right"
+            ep.started[task] |= engaged.get(side, False)
+            if not ep.started[task]:
+                continue  # 003 §V-A: the trial starts at the first deadman press
+            if task == "pose":
+                metrics.update(t, r.board_pos, r.board_quat)
+            else:
+                metrics.update(
+                    t,
+                    r.eraser_pos,
+                    r.eraser_quat,
+                    force_n=r.force_n,
+                    torque_nm=r.torque_nm,
+                    contact=r.contact,
+                    board_quat_wxyz=r.board_quat,
+                    wiped=ep.wiped_cells,
+                )
+
+    def tool_force_world(self, data: mujoco.MjData) -> np.ndarray:
+        """The environment's force on the eraser [N], world (CS0) axes: what the Omni renders."""
+        R_ft = data.site_xmat[self._ft_site].reshape(3, 3)
+        return R_ft @ self.read(data).force_n
+
+    def metrics(self) -> dict[str, float]:
+        ep = self._episode
+        out: dict[str, float] = {}
+        for task, metrics in self._metrics.items():
+            values = metrics.metrics()
+            keys = sm.T1_METRIC_KEYS if task == "pose" else sm.T2_METRIC_KEYS
+            prefix = "" if len(self._metrics) == 1 else f"{task}/"
+            out.update({f"{prefix}{k}": values[k] for k in keys})
+        out["success"] = float(ep.success)
+        out["board_dropped"] = float(not ep.attached)
+        return out

@@ -1,0 +1,149 @@
+"""003's operator station as one interface: the Falcon drives the left arm, the Omni the right.
+
+Action (15 channels): the Falcon's 7 (``falcon/pos/{x,y,z}`` [m], ``falcon/button/{deadman,
+position_mode, orientation_mode, gripper}``), then the Omni's 8 (``omni/q/{0..5}`` [rad],
+``omni/button/{deadman, gripper}``); bad input as documented in
+:mod:`~bimanual_gym.interface.haptic_devices`.
+
+Decoded state (observation ``operator/...``): the Falcon's pose command (position, Z-Y-X Euler
+angles), mode (0 position, 1 orientation), deadman, locked axis (−1: none); the Omni's joint
+command q_d (eq. 15) and deadman.
+
+Feedback (observation ``haptic/...``, after the physics step): the force each device should
+render [N] — the Falcon's eq. 13 field in its handle axes, the Omni's filtered, scaled F/T force
+in CS0 axes (003: "the user feel[s] the force as if the haptic device was the robotic arm
+itself"). The interface computes both every step; the env renders them only through an
+assistance layer (:class:`~bimanual_gym.wrappers.haptic_assistance.HapticAssistance`):
+assistance off is 003's condition without force feedback.
+
+While the Falcon's deadman is released the map holds the arm's *measured* pose (it "stopped
+immediately and kept still"), so pressing it again continues from where the arm stands.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from bimanual_gym.autonomy import DirectDeviceMapping
+from bimanual_gym.channels import ChannelLayout, scalar, values, vec3
+from bimanual_gym.interface.haptic_devices import (
+    BAXTER_JOINTS,
+    OMNI_CENTRE_RAD,
+    FalconCommand,
+    FalconConfig,
+    FalconInterface,
+    OmniCommand,
+    OmniConfig,
+    OmniInterface,
+    falcon_layout,
+    omni_layout,
+)
+
+HAPTIC_SAMPLE_PERIOD_S = 0.02  # the env step: 003's PID references at 50 Hz (our choice)
+
+
+def haptic_state_layout() -> ChannelLayout:
+    return ChannelLayout(
+        [
+            vec3("operator/left/pos_cmd", unit="m (CS0)"),
+            vec3("operator/left/rpy_cmd", unit="rad, Z-Y-X roll pitch yaw"),
+            scalar("operator/left/mode", 0.0, 1.0, unit="0 position, 1 orientation"),
+            scalar("operator/left/engaged", 0.0, 1.0, unit="1 deadman held"),
+            scalar("operator/left/locked_axis", -1.0, 2.0, unit="-1 none, 0 x, 1 y, 2 z"),
+            values("operator/right/q_cmd", len(BAXTER_JOINTS), unit="rad (s0..w2)"),
+            scalar("operator/right/engaged", 0.0, 1.0, unit="1 deadman held"),
+        ]
+    )
+
+
+def haptic_feedback_layout() -> ChannelLayout:
+    return ChannelLayout(
+        [
+            vec3("haptic/falcon/force", unit="N, handle axes (003 eq. 13)"),
+            vec3("haptic/omni/force", unit="N, CS0 axes (filtered, scaled F/T)"),
+        ]
+    )
+
+
+class HapticDevices:
+    """Falcon (left arm, task space) + Omni (right arm, joint space): 003 §IV-C."""
+
+    sides = ("left", "right")
+    sample_period_s = HAPTIC_SAMPLE_PERIOD_S
+
+    def __init__(self, falcon: FalconConfig | None = None, omni: OmniConfig | None = None) -> None:
+        self.falcon = FalconInterface(falcon)
+        self.omni = OmniInterface(omni)
+        self.layout = falcon_layout() + omni_layout()
+        self.action_names = self.layout.names
+        self.state_layout = haptic_state_layout()
+        self.feedback_layout = haptic_feedback_layout()
+        self._n_falcon = self.falcon.layout.size
+        self.reset()
+
+    def reset(self, home_hand_poses: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None):
+        """Hold the left arm's home pose and the Omni map's centre; everything released."""
+        if home_hand_poses is not None and "left" in home_hand_poses:
+            pos, quat_wxyz = home_hand_poses["left"]
+            self.falcon.reset(pos, quat_wxyz)
+        else:
+            self.falcon.reset(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+        self.omni.reset()
+        self._last: dict[str, Any] | None = None
+
+    def action_for(self, hand_poses: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """The devices at rest: handle centred, Omni at its joints' centre, nothing pressed
+        (hand poses are not what these devices command; the arms hold still)."""
+        action = np.zeros(self.layout.size)
+        action[self._n_falcon : self._n_falcon + len(OMNI_CENTRE_RAD)] = OMNI_CENTRE_RAD
+        return action
+
+    def decode(self, action: np.ndarray) -> tuple[dict[str, Any], tuple[str, ...]]:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (self.layout.size,):
+            raise ValueError(f"action must have shape ({self.layout.size},), got {a.shape}")
+        left, falcon_faults = self.falcon.update(a[: self._n_falcon])
+        right, omni_faults = self.omni.update(a[self._n_falcon :])
+        return {"left": left, "right": right}, falcon_faults + omni_faults
+
+    def default_autonomy(self) -> DirectDeviceMapping:
+        return DirectDeviceMapping()
+
+    def state_vector(self, state: Mapping[str, Any] | None) -> np.ndarray:
+        if state is None:
+            left = self.falcon.command()
+            right = self.omni.command()
+        else:
+            left, right = state["left"], state["right"]
+        return np.array(_falcon_row(left) + _omni_row(right))
+
+    def feedback(self, env: Any) -> np.ndarray:
+        """Forces to render after the physics step (module docstring); holds the Falcon map at
+        the measured pose while its deadman is released."""
+        data = env.data
+        left = env.arms["left"].site_id
+        ee_pos = data.site_xpos[left].copy()
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, data.site_xmat[left])
+        self.falcon.hold(ee_pos, quat)
+        falcon_force = self.falcon.haptic_force(ee_pos)
+        omni_force, _ = self.omni.feedback.update(env.task.tool_force_world(data))
+        return np.concatenate([falcon_force, omni_force])
+
+
+def _falcon_row(cmd: FalconCommand) -> list[float]:
+    return [
+        *cmd.pos_m.tolist(),
+        *cmd.rpy_rad.tolist(),
+        float(cmd.mode),
+        float(cmd.engaged),
+        -1.0 if cmd.locked_axis is None else float(cmd.locked_axis),
+    ]
+
+
+def _omni_row(cmd: OmniCommand) -> list[float]:
+    return [*cmd.q_rad.tolist(), float(cmd.engaged)]

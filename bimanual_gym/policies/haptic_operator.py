@@ -1,0 +1,518 @@
+"""A simulated operator of 003's station: one hand on the Falcon, one on the Omni.
+
+It emits the 15 raw device channels (:mod:`~bimanual_gym.interface.haptic_teleop`) from what it
+sees and feels, the way 003's subjects worked: look, move, look again.
+
+**Falcon, T1 (place the board).** Corrective submovements (the intermittent control of human
+aiming, Meyer et al. 1988): perceive the board's pose error (visual noise: a Weber fraction plus
+a floor), plan a minimum-jerk handle movement correcting ``aim_gain`` of it (amplitude noise
+``aim_noise``), execute in ``submovement_s``, watch ``dwell_s``, repeat. Position mode first,
+then orientation one Euler axis at a time (the axis with the largest perceived error: 003's
+map moves each handle axis along one Euler angle) — where the hand leaks into the two other
+axes by ``ori_coupling`` of the movement (003 §IV-C.1: "the three rotations were highly
+coupled"). When a movement would leave the Falcon's workspace the operator clutches: releases the
+deadman, recentres the handle, presses again. Done when both perceived errors are within
+tolerance: the deadman is released.
+
+**Omni, T2 (wipe).** Plans eraser poses on the board (approach, find contact, sweep passes along
+the board covering the pattern, then scrub the ink still visible), turns them into Omni joint
+angles the way a user of 003's joint map does (Baxter's right-arm inverse kinematics with e0
+held, then eq. 15 inverted: q_p = E^T (q_d − f)), and regulates the pressing depth to hold
+``target_force_n`` with an integral law on the force it perceives. Force perception is the
+difference assistance makes: with the Omni rendering the F/T force the operator feels it
+(``haptic_delay_s``, ``haptic_force_noise_n``); without, it reads 003's GUI force graph
+(``visual_force_period_s`` between glances, the visual ``reaction_delay_s``,
+``visual_force_noise_n``).
+
+**Both hands are compliant** (``hand_stiffness_*``, a first-order hand with
+``hand_time_constant_s``): whatever force a device renders displaces its handle by F / k — the
+Falcon's field pulls the handle onto the locked axis or back towards the arm; the Omni's force
+pushes the stylus off the board, by F / k on the stylus, ``omni_scale`` times more at the
+eraser (the Omni is a ~1/2.8 scale of Baxter's arm: 0.133 m links against 0.37 m). This is how
+assistance reaches the robot in the simulation: through the operator's body, as in 003.
+
+Motor noise: tremor on the Falcon handle, joint noise on the Omni (correlated over
+``noise_correlation_s``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import mujoco
+import numpy as np
+
+from bimanual_gym.envs.whiteboard import ERASER_STANDOFF_M
+from bimanual_gym.geometry import mat_to_quat, quat_to_mat
+from bimanual_gym.interface.haptic_devices import (
+    BAXTER_HELD_JOINT,
+    FALCON_POS_LIMIT_M,
+    OMNI_JOINT_RANGES_RAD,
+    quat_wxyz_to_rpy,
+)
+from bimanual_gym.robots.ik import solve_ik
+from bimanual_gym.trajectory import min_jerk
+
+FALCON_REACH_M = 0.045  # the handle's usable half-range (workspace ±0.0508 m, margin)
+
+
+@dataclass(frozen=True)
+class HapticOperatorParams:
+    """One simulated subject of 003's study. Lengths [m], times [s], angles [rad], forces [N].
+
+    Defaults: a careful adult. Visual reaction 0.25 s; kinesthetic (force) reaction ≈ 60 ms
+    (long-latency stretch reflexes, 50-100 ms); hand stiffness holding a stylus or a ball grip
+    300-500 N/m (relaxed-grip endpoint stiffness of the human hand, Hogan 1985 and later
+    measurements: a few hundred N/m); submovements 0.6-1 s; visual position acuity a few mm at
+    arm's length. 003 gives none of these; see the study script for how subjects vary.
+    """
+
+    reaction_delay_s: float = 0.25
+    haptic_delay_s: float = 0.06
+    hand_stiffness_falcon_n_m: float = 300.0
+    hand_stiffness_omni_n_m: float = 500.0
+    hand_time_constant_s: float = 0.06
+    omni_scale: float = 2.8
+    submovement_s: float = 0.8
+    dwell_s: float = 0.5
+    settle_speed_m_s: float = 0.02
+    settle_rate_rad_s: float = 0.05
+    settle_max_s: float = 2.0
+    aim_gain: float = 0.85
+    aim_noise: float = 0.12
+    ori_coupling: float = 0.6
+    pos_tolerance_m: float = 0.012
+    ori_tolerance_rad: float = 0.05
+    perception_pos_m: float = 0.003
+    perception_ori_rad: float = 0.02
+    perception_rel: float = 0.08
+    tremor_m: float = 0.0002
+    omni_joint_noise_rad: float = 0.0015
+    noise_correlation_s: float = 0.15
+    wipe_speed_m_s: float = 0.02
+    target_force_n: float = 10.0
+    force_gain_m_per_ns: float = 0.0008
+    max_press_speed_m_s: float = 0.01
+    board_tracking_s: float = 1.0
+    contact_force_n: float = 2.0
+    visual_force_period_s: float = 0.5
+    visual_force_noise_n: float = 1.5
+    haptic_force_noise_n: float = 0.4
+    satisfied_wiped_pct: float = 97.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if name != "seed" and not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+
+
+def sample_haptic_population(
+    n: int, rng: np.random.Generator, base: HapticOperatorParams | None = None
+) -> list[HapticOperatorParams]:
+    """``n`` subjects varying in skill (speed, aim, coupling, noise), patience, hand stiffness,
+    reaction times and how they regulate force, around ``base``."""
+    base = base or HapticOperatorParams()
+    subjects = []
+    for i in range(n):
+        skill = float(rng.uniform(0.0, 1.0))  # 0: novice, 1: expert
+        subjects.append(
+            replace(
+                base,
+                reaction_delay_s=float(rng.uniform(0.2, 0.35)),
+                haptic_delay_s=float(rng.uniform(0.05, 0.09)),
+                hand_stiffness_falcon_n_m=float(rng.uniform(200.0, 450.0)),
+                hand_stiffness_omni_n_m=float(rng.uniform(350.0, 700.0)),
+                submovement_s=base.submovement_s * (1.3 - 0.5 * skill),
+                dwell_s=base.dwell_s * float(rng.uniform(0.7, 1.5)),
+                aim_noise=base.aim_noise * (1.6 - skill),
+                ori_coupling=base.ori_coupling * float(rng.uniform(0.6, 1.5)),
+                tremor_m=base.tremor_m * (1.5 - skill),
+                omni_joint_noise_rad=base.omni_joint_noise_rad * (1.6 - skill),
+                wipe_speed_m_s=base.wipe_speed_m_s * float(rng.uniform(0.7, 1.4)),
+                target_force_n=float(rng.uniform(8.0, 12.0)),
+                force_gain_m_per_ns=base.force_gain_m_per_ns * float(rng.uniform(0.6, 1.8)),
+                visual_force_period_s=float(rng.uniform(0.35, 0.8)),
+                seed=int(rng.integers(0, 2**31)) + i,
+            )
+        )
+    return subjects
+
+
+class _Noise:
+    """Zero-mean Gaussian noise correlated over ``tau`` (an AR(1) process), unit std."""
+
+    def __init__(self, rng: np.random.Generator, dim: int, tau_s: float, dt: float) -> None:
+        self.rng, self.a = rng, math.exp(-dt / max(tau_s, 1e-9))
+        self.x = rng.normal(size=dim)
+
+    def __call__(self) -> np.ndarray:
+        self.x = self.a * self.x + math.sqrt(1.0 - self.a**2) * self.rng.normal(size=self.x.size)
+        return self.x
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+class HapticOperator:
+    """Falcon + Omni operator for the whiteboard tasks (module docstring).
+
+    ``reset(env)`` after ``env.reset``, then ``act(observation)`` each step; ``done`` says the
+    operator considers the trial finished (T1: board placed; T2: ink gone; both for Clean).
+    """
+
+    def __init__(self, params: HapticOperatorParams | None = None) -> None:
+        self.params = params if params is not None else HapticOperatorParams()
+
+    # -- episode ------------------------------------------------------------------------------
+    def reset(self, env) -> None:
+        u = env.unwrapped
+        p = self.params
+        self.env = u
+        self.dt = u.dt
+        self.rng = np.random.default_rng(p.seed)
+        # Group name → first index (a vec3 "a/b" is "a/b/x".., a quaternion "a/b/w"..).
+        self.names: dict[str, int] = {}
+        for i, name in enumerate(u.observation_names):
+            self.names.setdefault(name, i)
+            head, _, tail = name.rpartition("/")
+            if tail in ("x", "w", "0"):
+                self.names.setdefault(head, i)
+        self.subtasks = list(u.task.subtasks)
+        self.t = 0.0
+        self.done = False
+        self.falcon = _FalconHand(self, u)
+        self.omni = _OmniHand(self, u)
+        self.phase = self.subtasks[0]
+        self._start_at = p.reaction_delay_s + 0.5
+
+    def obs(self, observation: np.ndarray, name: str, n: int = 1) -> np.ndarray:
+        i = self.names[name]
+        return observation[i : i + n]
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        self.t += self.dt
+        active = self.t >= self._start_at and not self.done
+        if active and self.phase == "pose" and self.falcon.update(observation):
+            self.subtasks.remove("pose")
+            self.phase = self.subtasks[0] if self.subtasks else "done"
+        elif active and self.phase == "wipe" and self.omni.update(observation):
+            self.subtasks.remove("wipe")
+            self.phase = self.subtasks[0] if self.subtasks else "done"
+        self.done = self.phase == "done"
+        return np.concatenate([self.falcon.channels(observation), self.omni.channels(observation)])
+
+
+class _FalconHand:
+    """The left hand on the Falcon (T1)."""
+
+    def __init__(self, op: HapticOperator, env) -> None:
+        self.op, self.p = op, op.params
+        cfg = env.interface.falcon.config
+        self.A = np.array(cfg.position_scale)
+        self.C = np.array(cfg.orientation_scale)
+        self.target_pos = env.task.target_pos
+        self.target_rpy = quat_wxyz_to_rpy(env.task.target_quat)
+        self.hand = np.zeros(3)  # where the hand means the handle to be
+        self.handle = np.zeros(3)  # where the handle is (hand + compliance)
+        self.deadman = 0.0
+        self.mode_button = (0.0, 0.0)  # (position, orientation) pressed
+        self.mode = "position"
+        self.segment: tuple[float, np.ndarray, np.ndarray, float] | None = None
+        self.wait_until = 0.0
+        self.clutch: list | None = None
+        self.tremor = _Noise(op.rng, 3, 0.1, op.dt)
+        self.finished = False
+        self._prev_board: tuple[np.ndarray, np.ndarray] | None = None
+        self.counts = {"position": 0, "orientation": 0, "clutch": 0, "switch": 0}
+
+    # What the operator sees (visual noise).
+    def _perceive(self, observation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p, op = self.p, self.op
+        pos = op.obs(observation, "board/pos", 3)
+        quat = op.obs(observation, "board/quat", 4)
+        e_pos = self.target_pos - pos
+        e_pos = e_pos + op.rng.normal(size=3) * (
+            p.perception_pos_m + p.perception_rel * np.abs(e_pos)
+        )
+        e_rpy = _wrap(self.target_rpy - quat_wxyz_to_rpy(quat))
+        e_rpy = e_rpy + op.rng.normal(size=3) * (
+            p.perception_ori_rad + p.perception_rel * np.abs(e_rpy)
+        )
+        return e_pos, e_rpy
+
+    def _board_moving(self, observation: np.ndarray) -> bool:
+        op = self.op
+        pos = op.obs(observation, "board/pos", 3).copy()
+        quat = op.obs(observation, "board/quat", 4).copy()
+        prev, self._prev_board = self._prev_board, (pos, quat)
+        if prev is None:
+            return False
+        speed = float(np.linalg.norm(pos - prev[0])) / op.dt
+        turn = 2.0 * math.acos(min(1.0, abs(float(quat @ prev[1])))) / op.dt
+        return speed > self.p.settle_speed_m_s or turn > self.p.settle_rate_rad_s
+
+    def update(self, observation: np.ndarray) -> bool:
+        op, p = self.op, self.p
+        t = op.t
+        self.mode_button = (0.0, 0.0)
+        if self.finished:
+            self.deadman = 0.0
+            return True
+        if self.clutch:  # a scripted sequence: (until, deadman, hand target)
+            until, deadman, target = self.clutch[0]
+            self.deadman = deadman
+            self._move_toward(target, until)
+            if t >= until:
+                self.clutch.pop(0)
+            return False
+        if self.segment is not None:
+            t0, start, end, dur = self.segment
+            s, _ = min_jerk((t - t0) / dur)
+            self.hand = start + s * (end - start)
+            if t - t0 >= dur:
+                # In orientation mode the hand settles where the lock's field left the handle
+                # (it accepts the constraint rather than fight it); in position mode the field
+                # fades as the arm catches up, and the hand holds its aim. Then it watches.
+                self.segment = None
+                if self.mode == "orientation":
+                    self.hand = self.handle.copy()
+                self.wait_until = t + p.dwell_s
+            return False
+        moving = self._board_moving(observation)
+        if t < self.wait_until or (moving and t < self.wait_until + p.settle_max_s):
+            return False  # watch the board come to rest before judging the result
+        self.deadman = 1.0
+        e_pos, e_rpy = self._perceive(observation)
+        if self.mode == "position":
+            if np.linalg.norm(e_pos) <= p.pos_tolerance_m:
+                if np.max(np.abs(e_rpy)) <= p.ori_tolerance_rad:
+                    self.finished = True
+                    self.deadman = 0.0
+                    return True
+                self._switch("orientation")
+                return False
+            move = e_pos / self.A * p.aim_gain
+        else:
+            axis = int(np.argmax(np.abs(e_rpy)))
+            if abs(e_rpy[axis]) <= p.ori_tolerance_rad:
+                self._switch("position")
+                return False
+            move = np.zeros(3)
+            move[axis] = e_rpy[axis] / self.C[axis] * p.aim_gain
+            leak = op.rng.normal(size=3) * p.ori_coupling * abs(move[axis])
+            leak[axis] = 0.0
+            move += leak
+        move *= 1.0 + p.aim_noise * op.rng.normal()
+        end = self.hand + move
+        if np.any(np.abs(end) > FALCON_REACH_M):
+            self._start_clutch(move)
+            return False
+        self.segment = (t, self.hand.copy(), end, p.submovement_s)
+        self.counts[self.mode] += 1
+        return False
+
+    def _switch(self, mode: str) -> None:
+        self.counts["switch"] += 1
+        self.mode = mode
+        self.mode_button = (1.0, 0.0) if mode == "position" else (0.0, 1.0)
+        self.wait_until = self.op.t + self.p.dwell_s
+
+    def _start_clutch(self, move: np.ndarray) -> None:
+        """Release, bring the handle back so the move fits, press again."""
+        t, p = self.op.t, self.p
+        self.counts["clutch"] += 1
+        recentred = np.clip(
+            -0.5 * np.sign(move) * np.minimum(np.abs(move), FALCON_REACH_M), -0.04, 0.04
+        )
+        self.clutch = [
+            (t + 0.15, 0.0, self.hand.copy()),
+            (t + 0.15 + p.submovement_s, 0.0, recentred),
+            (t + 0.3 + p.submovement_s, 1.0, recentred),
+        ]
+
+    def _move_toward(self, target: np.ndarray, until: float) -> None:
+        remaining = max(until - self.op.t, self.op.dt)
+        self.hand = self.hand + (target - self.hand) * min(1.0, self.op.dt / remaining)
+
+    def channels(self, observation: np.ndarray) -> np.ndarray:
+        op, p = self.op, self.p
+        force = op.obs(observation, "haptic/falcon/force", 3)
+        # Compliant hand: the handle settles at hand + F / k with the hand's time constant.
+        goal = self.hand + force / p.hand_stiffness_falcon_n_m + p.tremor_m * self.tremor()
+        alpha = min(1.0, op.dt / max(p.hand_time_constant_s, 1e-9))
+        self.handle = self.handle + alpha * (goal - self.handle)
+        handle = np.clip(self.handle, -FALCON_POS_LIMIT_M, FALCON_POS_LIMIT_M)
+        return np.array([*handle, self.deadman, *self.mode_button, 0.0])
+
+
+class _OmniHand:
+    """The right hand on the Omni (T2)."""
+
+    def __init__(self, op: HapticOperator, env) -> None:
+        self.op, self.p = op, op.params
+        self.env = env
+        omni = env.interface.omni
+        self.E, self.f = omni.E, omni.f
+        self.lo = np.array([r[0] for r in OMNI_JOINT_RANGES_RAD])
+        self.hi = np.array([r[1] for r in OMNI_JOINT_RANGES_RAD])
+        ids = env.arms["right"]
+        self.keep = [i for i in range(7) if i != BAXTER_HELD_JOINT]
+        self.qpos_ids = ids.qpos_ids[self.keep]
+        self.dof_ids = ids.dof_ids[self.keep]
+        self.site = ids.site_id
+        self.scratch = mujoco.MjData(env.model)
+        self.q = np.array(env.data.qpos[ids.qpos_ids])  # Baxter right-arm joints intended
+        self.scratch.qpos[:] = env.data.qpos
+        self.deadman = 0.0
+        self.noise = _Noise(op.rng, 6, self.p.noise_correlation_s, op.dt)
+        # The board frame as the operator sees it (it hardly moves in T2).
+        self.depth = -0.01  # commanded eraser face position below the board surface [m]
+        self.plan: list[tuple[np.ndarray, float]] = []  # (board-frame xy target, speed)
+        self.state = "approach"
+        self.xy = np.zeros(2)
+        self.standoff = ERASER_STANDOFF_M
+        self.force_seen = 0.0
+        self.next_glance = 0.0
+        self.force_history: list[tuple[float, float]] = []
+        self.push_back = np.zeros(3)
+        self.board: tuple[np.ndarray, np.ndarray] | None = None
+        self.finished = False
+
+    # -- what the operator knows and feels ------------------------------------------------------
+    def _board(self, observation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The board pose as the operator tracks it: seen, low-passed over ``board_tracking_s``
+        (an operator does not follow millimetre shifts of the board as it yields)."""
+        op = self.op
+        pos = op.obs(observation, "board/pos", 3)
+        quat = op.obs(observation, "board/quat", 4)
+        if self.board is None:
+            self.board = (pos.copy(), quat.copy())
+        a = min(1.0, op.dt / max(self.p.board_tracking_s, 1e-9))
+        b_pos, b_quat = self.board
+        b_quat = b_quat + a * ((quat if quat @ b_quat >= 0 else -quat) - b_quat)
+        self.board = (b_pos + a * (pos - b_pos), b_quat / np.linalg.norm(b_quat))
+        return self.board[0], quat_to_mat(self.board[1])
+
+    def _perceived_force(self, observation: np.ndarray) -> float:
+        """The axial force the operator believes the eraser applies (≥ 0: pressing)."""
+        op, p = self.op, self.p
+        t = op.t
+        rendered = op.obs(observation, "haptic/omni/force", 3)
+        felt = float(np.linalg.norm(rendered)) > 1e-9
+        actual = -float(op.obs(observation, "eraser/force/z")[0])
+        self.force_history.append((t, actual))
+        delay = p.haptic_delay_s if felt else p.reaction_delay_s
+        while len(self.force_history) > 2 and self.force_history[1][0] <= t - delay:
+            self.force_history.pop(0)
+        delayed = self.force_history[0][1]
+        if felt:  # through the hand, continuously
+            self.force_seen = delayed + p.haptic_force_noise_n * op.rng.normal()
+        elif t >= self.next_glance:  # a glance at the GUI's force graph
+            self.force_seen = delayed + p.visual_force_noise_n * op.rng.normal()
+            self.next_glance = t + p.visual_force_period_s
+        return self.force_seen
+
+    def _remaining_ink(self) -> np.ndarray:
+        task = self.env.task
+        cells = task._episode.wiped_cells
+        return task.pattern_xy[~cells] if cells is not None else task.pattern_xy
+
+    def _passes(self) -> list[tuple[np.ndarray, float]]:
+        """Sweeps along the board's x at two heights: the eraser (12 cm across) covers the
+        wave (±7 cm)."""
+        v = self.p.wipe_speed_m_s
+        return [
+            (np.array([-0.12, 0.035]), 2 * v),
+            (np.array([0.12, 0.035]), v),
+            (np.array([0.12, -0.035]), 2 * v),
+            (np.array([-0.12, -0.035]), v),
+        ]
+
+    def update(self, observation: np.ndarray) -> bool:
+        op, p = self.op, self.p
+        dt = op.dt
+        if self.finished:
+            self.deadman = 0.0
+            return True
+        self.deadman = 1.0
+        force = self._perceived_force(observation)
+        if self.state == "approach":
+            self.standoff = max(0.01, self.standoff - 0.05 * dt)
+            if self.standoff <= 0.01:
+                self.state = "contact"
+            self.depth = -self.standoff
+        elif self.state == "contact":
+            self.depth += 0.01 * dt  # creep towards the board until the contact is noticed
+            if force >= p.contact_force_n:
+                self.state = "wipe"
+                self.plan = self._passes()
+        elif self.state in ("wipe", "retract"):
+            pass
+        if self.state == "wipe":
+            rate = p.force_gain_m_per_ns * (p.target_force_n - force)
+            rate = max(-p.max_press_speed_m_s, min(p.max_press_speed_m_s, rate))
+            self.depth = min(self.depth + rate * dt, 0.03)
+            if not self.plan:
+                remaining = self._remaining_ink()
+                wiped = 100.0 - 100.0 * len(remaining) / max(1, len(self.env.task.pattern_xy))
+                if wiped >= p.satisfied_wiped_pct or not len(remaining):
+                    self.state = "retract"
+                else:  # scrub the nearest ink still visible
+                    goal = remaining[np.argmin(np.linalg.norm(remaining - self.xy, axis=1))]
+                    goal = np.clip(goal, [-0.12, -0.08], [0.12, 0.08])
+                    v = p.wipe_speed_m_s
+                    half = np.array([0.015, 0.0])  # a short scrub across the spot
+                    self.plan = [(goal + half, v), (goal - half, v)]
+            else:
+                goal, speed = self.plan[0]
+                step = goal - self.xy
+                dist = float(np.linalg.norm(step))
+                if dist <= speed * dt:
+                    self.xy = goal.copy()
+                    self.plan.pop(0)
+                else:
+                    self.xy = self.xy + step / dist * speed * dt
+        if self.state == "retract":
+            self.depth -= 0.05 * dt
+            if self.depth <= -0.05:
+                self.finished = True
+        self._solve(observation)
+        return False
+
+    def _solve(self, observation: np.ndarray) -> None:
+        """The Baxter joint angles that put the eraser where the operator means it."""
+        board_pos, board_R = self._board(observation)
+        # Eraser frame: z into the board, long side (x) across the sweeps (along the board's y).
+        R_e = np.column_stack([board_R[:, 1], board_R[:, 0], -board_R[:, 2]])
+        target = board_pos + board_R[:, :2] @ self.xy - board_R[:, 2] * self.depth
+        # The stylus yields to the rendered force: F / k on the stylus, omni_scale at the eraser.
+        rendered = self.op.obs(observation, "haptic/omni/force", 3)
+        alpha = min(1.0, self.op.dt / max(self.p.hand_time_constant_s, 1e-9))
+        goal = rendered * self.p.omni_scale / self.p.hand_stiffness_omni_n_m
+        self.push_back += alpha * (goal - self.push_back)
+        target = target + self.push_back
+        self.scratch.qpos[self.env.arms["right"].qpos_ids] = self.q
+        q, _ = solve_ik(
+            self.env.model,
+            self.scratch,
+            self.site,
+            self.qpos_ids,
+            self.dof_ids,
+            target,
+            mat_to_quat(R_e),
+            self.q[self.keep],
+            iterations=8,
+            tol=1e-6,
+        )
+        self.q[self.keep] = q
+
+    def channels(self, observation: np.ndarray) -> np.ndarray:
+        p = self.p
+        q_p = self.E.T @ (self.q - self.f)  # eq. 15 inverted (E: one ±1 per column)
+        if self.deadman:
+            q_p = q_p + p.omni_joint_noise_rad * self.noise()
+        q_p = np.clip(q_p, self.lo, self.hi)
+        return np.array([*q_p, self.deadman, 0.0])
