@@ -223,7 +223,7 @@ def test_orientation_mode_hand_computed_and_position_held() -> None:
 
 
 def test_orientation_locks_to_dominant_axis_and_renders_perpendicular_field() -> None:
-    falcon = make_falcon()
+    falcon = make_falcon(lock_command=True)
     falcon.update(falcon_ch((0.0, 0.0, 0.0), ori_mode=1.0))
     cmd, _ = falcon.update(falcon_ch((0.001, 0.0, 0.006)))  # mostly along z: yaw
     assert cmd.locked_axis == 2
@@ -239,7 +239,7 @@ def test_orientation_locks_to_dominant_axis_and_renders_perpendicular_field() ->
 
 
 def test_haptic_only_lock_leaves_the_command_free() -> None:
-    falcon = make_falcon(lock_command=False)
+    falcon = make_falcon()  # the default: 003's purely haptic lock
     falcon.update(falcon_ch((0.0, 0.0, 0.0), ori_mode=1.0))
     falcon.update(falcon_ch((0.0, 0.0, 0.006)))
     cmd, _ = falcon.update(falcon_ch((0.004, 0.0, 0.010)))

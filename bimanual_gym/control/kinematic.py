@@ -22,8 +22,9 @@ cleared when an arm is engaged or its mode changes, so a re-anchored reference g
 derivative kick); q̇_d is scaled down as a whole where a joint would exceed Baxter's velocity
 limits (URDF), so the end effector keeps its direction of motion.
 
-**Deadman**: a reference with ``engaged`` False makes u = 0: the servo references stop where they
-are, so the arm "stopped immediately and kept still" (003 §IV-C.1).
+**Deadman**: a reference with ``engaged`` False makes u = 0, and at the release the servo
+references are set to the joints' positions of that instant, so the arm "stopped immediately
+and kept still" (003 §IV-C.1) instead of catching up with where its references had got to.
 
 **Low-level servos** (the "accurate, robust and fast" controllers 003 assumes, made native): per
 joint one MuJoCo ``general`` actuator with an integrator activation: act = ∫ q̇_d dt is the
@@ -58,7 +59,7 @@ class ServoConfig:
     """
 
     kp: tuple[float, ...] = (600.0, 600.0, 400.0, 400.0, 120.0, 120.0, 60.0)
-    kv: tuple[float, ...] = (30.0, 30.0, 15.0, 15.0, 3.0, 3.0, 1.0)
+    kv: tuple[float, ...] = (80.0, 80.0, 40.0, 40.0, 6.0, 6.0, 2.0)
 
     def __post_init__(self) -> None:
         for name in ("kp", "kv"):
@@ -181,6 +182,7 @@ class KinematicPid:
         self._prev_error: dict[str, np.ndarray | None] = dict.fromkeys(self.sides)
         self._prev_key: dict[str, tuple | None] = dict.fromkeys(self.sides)
         self.velocity = {side: np.zeros(len(BAXTER_JOINTS)) for side in self.sides}
+        self._engaged = dict.fromkeys(self.sides, False)
 
     def reset(self, data: mujoco.MjData) -> None:
         """Servo references at the current joint positions, zero velocity, no memory; the
@@ -216,13 +218,17 @@ class KinematicPid:
         self._prev_error[side], self._prev_key[side] = error, key
         return rate
 
-    def _idle(self, side: str) -> np.ndarray:
+    def _idle(self, data: mujoco.MjData, side: str) -> np.ndarray:
+        if self._engaged[side]:  # just released: the servos hold where the joints are now
+            data.act[self._act_adr[side]] = data.qpos[self.arms[side].qpos_ids]
+            self._engaged[side] = False
         self._prev_error[side] = self._prev_key[side] = None
         return np.zeros(len(BAXTER_JOINTS))
 
     def _task_space(self, data: mujoco.MjData, side: str, ref: PoseReference) -> np.ndarray:
         if not ref.engaged:
-            return self._idle(side)
+            return self._idle(data, side)
+        self._engaged[side] = True
         ids = self.arms[side]
         gains = self.config.left if side == "left" else self.config.right
         site = ids.site_id
@@ -243,14 +249,16 @@ class KinematicPid:
         lam2 = self.config.dls_damping**2
         jjt = j @ j.T + lam2 * np.eye(6)
         qd = j.T @ np.linalg.solve(jjt, twist)
-        # Null-space pull towards the start posture: (I - J^+ J) k (q0 - q).
+        # Null-space pull towards the start posture: (I - J^+ J) k (q0 - q), with the exact
+        # projector (J has full row rank in Baxter's working region), so it moves no end effector.
         pull = self.config.null_gain * (self.posture[side] - data.qpos[ids.qpos_ids])
-        qd += pull - j.T @ np.linalg.solve(jjt, j @ pull)
+        qd += pull - j.T @ np.linalg.solve(j @ j.T + 1e-10 * np.eye(6), j @ pull)
         return qd
 
     def _joint_space(self, data: mujoco.MjData, side: str, ref: JointReference) -> np.ndarray:
         if not ref.engaged:
-            return self._idle(side)
+            return self._idle(data, side)
+        self._engaged[side] = True
         gains = self.config.right if side == "right" else self.config.left
         if len(gains.kp) != len(BAXTER_JOINTS):
             raise ValueError(f"{side}: joint-space PID needs 7 gains, got {len(gains.kp)}")

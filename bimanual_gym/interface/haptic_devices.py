@@ -372,6 +372,7 @@ class FalconInterface:
         self._held = np.zeros(self.layout.size)
         self._gripper = False
         self._prev_error: np.ndarray | None = None
+        self._measured: tuple[np.ndarray, np.ndarray] | None = None
 
     def _clear_lock(self) -> None:
         self._last_handle: np.ndarray | None = None
@@ -430,7 +431,13 @@ class FalconInterface:
             self._clear_lock()
 
     def _anchor(self, handle: np.ndarray) -> None:
-        """Re-anchor the active map so that the current handle position gives the held pose."""
+        """Re-anchor the active map so that the current handle position gives the held pose
+        (the active half taken from the measured pose when the env has told it)."""
+        if self._measured is not None and self._needs_anchor:
+            if self._mode is FalconMode.POSITION:
+                self._pos_cmd = self._measured[0].copy()
+            else:
+                self._rpy_cmd = self._measured[1].copy()
         self._b = anchored_offset(handle, self._A, self._pos_cmd)
         self._d = anchored_offset(handle, self._C, self._rpy_cmd)
         self._rpy_raw = self._rpy_cmd.copy()
@@ -474,11 +481,12 @@ class FalconInterface:
             self._rpy_cmd = self._rpy_raw.copy()
 
     def hold(self, ee_pos_m: np.ndarray, ee_quat_wxyz: np.ndarray) -> None:
-        """While disengaged, hold the arm's measured pose (where it stopped when the deadman
-        was released), so that engaging again continues from there without a jump."""
+        """Tell the map the arm's measured pose (after each physics step). While disengaged the
+        command holds it (where the arm stopped when the deadman was released); when a mode is
+        (re)engaged its half of the pose starts from it. Either way the arm does not jump."""
+        self._measured = (np.array(ee_pos_m, dtype=float), quat_wxyz_to_rpy(ee_quat_wxyz))
         if not self._engaged:
-            self._pos_cmd = np.array(ee_pos_m, dtype=float)
-            self._rpy_cmd = quat_wxyz_to_rpy(ee_quat_wxyz)
+            self._pos_cmd, self._rpy_cmd = self._measured[0].copy(), self._measured[1].copy()
             self._rpy_raw = self._rpy_cmd.copy()
 
     def command(self) -> FalconCommand:

@@ -63,6 +63,8 @@ class HapticAssistance(AutonomyWrapper):
 
     def __init__(self, env: gym.Env, devices: tuple[str, ...] = DEVICES) -> None:
         devices = tuple(devices)
+        if not devices or set(devices) - set(DEVICES):
+            raise ValueError(f"devices must be a non-empty subset of {DEVICES}, got {devices!r}")
         layout = getattr(env.unwrapped.interface, "feedback_layout", ChannelLayout([]))
         names = {g.name for g in layout.groups}
         missing = [d for d in devices if f"haptic/{d}/force" not in names]

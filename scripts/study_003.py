@@ -1,0 +1,31 @@
+"""003's study in simulation: haptic assistance off vs on in the whiteboard tasks (see the module
+bimanual_gym.studies.assistance_003 for the protocol)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from bimanual_gym.studies import assistance_003 as study
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--subjects", type=int, default=22, help="003 had 22")
+    parser.add_argument("--tasks", nargs="+", default=list(study.TASKS), choices=study.TASKS)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--out", type=Path, default=Path("outputs/study_003"))
+    args = parser.parse_args()
+    if args.subjects < 1:
+        parser.error("--subjects must be >= 1")
+    subjects, trials = study.run_study(args.subjects, args.tasks, args.seed, args.workers)
+    paths = study.write_outputs(subjects, trials, args.out)
+    print(paths["summary"].read_text())
+    for name, path in paths.items():
+        print(f"{name}: {path}")
+
+
+if __name__ == "__main__":
+    main()
