@@ -73,11 +73,21 @@ class IndependentDualArm:
 
 
 class DirectDeviceMapping:
-    """003 §IV-C: the Falcon's pose command drives the left end effector in task space (the
-    active half of the pose only: "in pos control mode e_o = 0", 003 §V), the Omni's joint
-    command the right arm in joint space; a released deadman holds the arm."""
+    """003 §IV-C: the Falcon's pose command drives the left end effector in task space, the
+    Omni's joint command the right arm in joint space; a released deadman holds the arm.
+
+    003 §V: "in pos control mode e_o = 0" (and e_p = 0 in orientation mode). Our reading
+    (``hold_inactive`` True, the default): no motion of the inactive half is commanded — its
+    reference is the pose the Falcon map holds (the measured one at the mode switch) — but it is
+    still tracked, so kinematic integration errors do not drift it: with the error literally
+    zeroed (``hold_inactive`` False), turning the board by 0.6 rad moved it by up to 8 cm and a
+    10 cm move turned it by 0.06 rad in our tests.
+    """
 
     name = "direct_device_mapping"
+
+    def __init__(self, hold_inactive: bool = True) -> None:
+        self.hold_inactive = hold_inactive
 
     def reset(self) -> None:
         pass
@@ -91,8 +101,8 @@ class DirectDeviceMapping:
                 pos=left.pos_m,
                 quat_wxyz=left.quat_wxyz,
                 engaged=left.engaged,
-                track_position=left.mode is FalconMode.POSITION,
-                track_orientation=left.mode is FalconMode.ORIENTATION,
+                track_position=self.hold_inactive or left.mode is FalconMode.POSITION,
+                track_orientation=self.hold_inactive or left.mode is FalconMode.ORIENTATION,
             ),
             "right": JointReference(q_rad=right.q_rad, engaged=right.engaged),
         }

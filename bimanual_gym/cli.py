@@ -87,13 +87,23 @@ def _collect_from_source(args: argparse.Namespace, env, source) -> int:
 
 def cmd_collect(args: argparse.Namespace) -> int:
     from bimanual_gym.demos.recording import SessionRecorder
-    from bimanual_gym.demos.scripted import STRATEGIES, make_env, run_episode, strategy
-    from bimanual_gym.policies import ScriptedOperator
+    from bimanual_gym.demos.scripted import (
+        STRATEGIES,
+        default_strategy,
+        make_env,
+        run_episode,
+        scripted_operator,
+    )
 
     _check_env_id(args.env)
-    source = None if args.source == "scripted" else _open_source(args.source)
+    args.strategy = args.strategy or default_strategy(args.env)
     if args.strategy not in STRATEGIES:
         raise CliError(f"unknown strategy {args.strategy!r}; strategies: {', '.join(STRATEGIES)}")
+    kind = STRATEGIES[args.strategy].interface
+    if kind != STRATEGIES[default_strategy(args.env)].interface:
+        valid = [n for n, s in STRATEGIES.items() if s.interface != kind]
+        raise CliError(f"strategy {args.strategy!r} does not apply to {args.env}; use {valid}")
+    source = None if args.source == "scripted" else _open_source(args.source)
     env = SessionRecorder(
         make_env(args.env, None, args.strategy),
         args.out,
@@ -103,13 +113,12 @@ def cmd_collect(args: argparse.Namespace) -> int:
     )
     if source is not None:
         return _collect_from_source(args, env, source)
-    planner = strategy(args.strategy).planner_for(env.unwrapped.task)
     first = env.next_index
     successes = 0
     try:
         for i in _progress(range(args.episodes), args.episodes, "collect"):
             seed = args.seed + first + i
-            result = run_episode(env, ScriptedOperator(seed=seed, planner=planner), seed)
+            result = run_episode(env, scripted_operator(env, args.strategy, seed), seed)
             successes += result.success
     except KeyboardInterrupt:
         env.discard_episode()
@@ -225,7 +234,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", default="bimanual_gym/BoxPickPlace-v0", help="env id")
     p.add_argument("--episodes", type=int, default=5)
     p.add_argument("--out", type=Path, required=True, help="session folder")
-    p.add_argument("--strategy", default="dual-arm", help="dual-arm or single-arm (000 §III)")
+    p.add_argument(
+        "--strategy",
+        default=None,
+        help="armband tasks: dual-arm (default) or single-arm (000 §III); haptic-device tasks: "
+        "assisted (default) or unassisted (003 §IV-C)",
+    )
     p.add_argument(
         "--source",
         default="scripted",

@@ -346,3 +346,15 @@ def test_streaming_accumulator_matches_batch(t_end: float, with_contact: bool) -
         assert batch[key] < 100.0, key
     acc.reset()
     assert acc.metrics() == dict.fromkeys(METRIC_KEYS, 0.0)
+
+
+def test_streaming_bounded_time_survives_a_flat_signal():
+    """Regression: a force constant between two samples (dx = 0 in Python floats) must not
+    raise, and counts fully inside the bounds or not at all."""
+    m = SurfaceMetrics()
+    quat = np.array([1.0, 0.0, 0.0, 0.0])
+    for k, fz in enumerate([0.0, 0.0, -10.0, -10.0, -10.0]):
+        m.update(0.02 * k, np.zeros(3), quat, force_n=np.array([0.0, 0.0, fz]), contact=fz < 0)
+    out = m.metrics()
+    # 0→-10 crosses -5 halfway through its interval: 0.01 s, then two flat in-bounds intervals.
+    assert out["bounded_force_pct"] == pytest.approx(100.0 * 0.05 / 0.08)

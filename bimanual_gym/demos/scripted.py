@@ -16,7 +16,8 @@ from bimanual_gym.policies import OperatorParams, ScriptedOperator
 from bimanual_gym.policies.plans import plan_for
 from bimanual_gym.policies.scripted_operator import Plan
 from bimanual_gym.policies.single_arm_plans import single_arm_plan_for
-from bimanual_gym.wrappers import SynergisticSingleArm
+from bimanual_gym.policies.haptic_operator import HapticOperator, HapticOperatorParams
+from bimanual_gym.wrappers import HapticAssistance, SynergisticSingleArm
 
 
 @dataclass(frozen=True)
@@ -33,17 +34,36 @@ class EpisodeResult:
 
 @dataclass(frozen=True)
 class Strategy:
-    """How the operator drives the arms: an env wrapper and the matching plans."""
+    """How the operator drives the arms: an env wrapper and the matching plans (armband
+    tasks), or the haptic devices' simulated operator (``planner_for`` None)."""
 
     name: str
     wrap: Callable[[gym.Env], gym.Env]
-    planner_for: Callable[[Any], Callable[..., Plan]]
+    planner_for: Callable[[Any], Callable[..., Plan]] | None
+    interface: str = "myo"  # which envs it applies to: "myo" (000) or "haptic" (003)
 
 
 STRATEGIES = {
     "dual-arm": Strategy("dual-arm", lambda env: env, plan_for),  # 000 §III-A
     "single-arm": Strategy("single-arm", SynergisticSingleArm, single_arm_plan_for),  # §III-B
+    "assisted": Strategy("assisted", HapticAssistance, None, "haptic"),  # 003 §IV-C, on
+    "unassisted": Strategy("unassisted", lambda env: env, None, "haptic"),  # 003, off
 }
+
+
+def default_strategy(env_id: str) -> str:
+    """dual-arm for the armband tasks, assisted for the haptic-device ones."""
+    from bimanual_gym.envs import HAPTIC_ENVS
+
+    return "assisted" if env_id.split("/")[-1].removesuffix("-v0") in HAPTIC_ENVS else "dual-arm"
+
+
+def scripted_operator(env: gym.Env, strategy_name: str, seed: int, params: Any = None):
+    """A simulated operator for one episode of ``env`` under the strategy."""
+    chosen = strategy(strategy_name)
+    if chosen.interface == "haptic":
+        return HapticOperator(params or HapticOperatorParams(seed=seed))
+    return ScriptedOperator(params, seed=seed, planner=chosen.planner_for(env.unwrapped.task))
 
 
 def strategy(name: str) -> Strategy:
@@ -55,17 +75,19 @@ def strategy(name: str) -> Strategy:
 
 def run_episode(
     env: gym.Env,
-    operator: ScriptedOperator,
+    operator: ScriptedOperator | HapticOperator,
     seed: int,
     extra_steps: int = 25,
     trace: bool = False,
 ) -> EpisodeResult:
     """One seeded episode: the operator executes its plan; the episode ends on success,
-    failure, the time limit, or ``extra_steps`` after the plan is done."""
+    failure, the time limit, or ``extra_steps`` after the plan is done. ``trace``: the pads'
+    normal forces per step (arms with pad touch sensors)."""
     obs, _ = env.reset(seed=seed)
     u = env.unwrapped
     operator.reset(u)
-    touch = [u.data.sensor(f"{side}/{u.task.arm.touch_sensor}").data for side in u.sides]
+    sensor = u.task.robots.arm.touch_sensor
+    touch = [u.data.sensor(f"{side}/{sensor}").data for side in u.sides] if sensor else []
     steps, after_plan, forces = 0, 0, []
     info: dict = {}
     while True:
@@ -82,7 +104,7 @@ def run_episode(
         failure=info["failure"],
         steps=steps,
         metrics=dict(info["metrics"]),
-        cycle_s=max(steps * u.dt, operator.execution_s),
+        cycle_s=max(steps * u.dt, getattr(operator, "execution_s", 0.0)),
         force_trace=np.array(forces).reshape(-1, 1 + len(touch)),
     )
 
@@ -90,10 +112,16 @@ def run_episode(
 def make_env(
     env_id: str, params: OperatorParams | None, strategy_name: str = "dual-arm", **make_kwargs
 ) -> gym.Env:
-    """The env with the interface calibrated for ``params``' subject, wrapped for the strategy."""
+    """The env with the interface calibrated for ``params``' subject (armbands), wrapped for
+    the strategy."""
+    chosen = strategy(strategy_name)
+    if chosen.interface != ("haptic" if default_strategy(env_id) == "assisted" else "myo"):
+        raise ValueError(f"strategy {strategy_name!r} does not apply to {env_id}")
+    if chosen.interface == "haptic":
+        return chosen.wrap(gym.make(env_id, **make_kwargs))
     operator = ScriptedOperator(params, seed=0)
     env = gym.make(env_id, operator=operator.myo_config(), **make_kwargs)
-    return strategy(strategy_name).wrap(env)
+    return chosen.wrap(env)
 
 
 def run_scripted(
@@ -106,11 +134,10 @@ def run_scripted(
 ) -> list[EpisodeResult]:
     """Episodes of one simulated subject (``params``), its interface calibrated first."""
     env = make_env(env_id, params, strategy_name, **make_kwargs)
-    planner_for = strategy(strategy_name).planner_for
     seeds = list(seeds)
     results = []
     for i, seed in enumerate(seeds):
-        operator = ScriptedOperator(params, seed=seed, planner=planner_for(env.unwrapped.task))
+        operator = scripted_operator(env, strategy_name, seed, params)
         results.append(run_episode(env, operator, seed))
         if progress:
             r = results[-1]

@@ -16,6 +16,8 @@ from bimanual_gym.interface.haptic_teleop import HAPTIC_SAMPLE_PERIOD_S, HapticD
 from bimanual_gym.interface.myo_armbands import MYO_SAMPLE_PERIOD_S, MyoArmbands, MyoConfig
 
 NAMESPACE = "bimanual_gym"
+# The tasks driven by 003's haptic devices (the others by 000's armbands).
+HAPTIC_ENVS = ("WhiteboardPose", "WhiteboardWipe", "WhiteboardClean")
 
 
 def _myo_env(

@@ -251,6 +251,8 @@ def _interval_time_within(
 ) -> np.ndarray:
     """Time [s] of each interval [t0, t1] (cut at t_end) during which the linear interpolation
     of x from x0 to x1 lies in [lo, hi]. Vectorised; scalars work too."""
+    # numpy scalars, not Python floats: a flat interval (dx = 0) must give inf, not raise.
+    t0, t1, x0, x1 = (np.asarray(v, dtype=np.float64) for v in (t0, t1, x0, x1))
     dx = x1 - x0
     span = t1 - t0
     s_end = np.clip((t_end - t0) / span, 0.0, 1.0)

@@ -60,7 +60,7 @@ from bimanual_gym.channels import ChannelLayout, quat, scalar, vec3
 from bimanual_gym.control.kinematic import KinematicConfig, KinematicPid, add_joint_servos
 from bimanual_gym.envs import surface_metrics as sm
 from bimanual_gym.envs.workcell import StepOutcome, outcome_terms
-from bimanual_gym.geometry import mat_to_quat
+from bimanual_gym.geometry import mat_to_quat, quat_to_mat
 from bimanual_gym.robots.baxter import BAXTER, baxter_spec
 
 # --- the workcell ------------------------------------------------------------------------------
@@ -197,6 +197,11 @@ def add_tools(spec: mujoco.MjSpec, pattern_xy: np.ndarray) -> None:
         solref=[0.01, 1.0],
     )
     spec.site("right/ee").pos = [0.0, 0.0, ERASER_FACE_Z_M]
+    # 003 §IV-D: "Baxter's right hand camera ... facing longitudinally with the eraser", beside
+    # it and looking along the eraser's axis (a camera looks along its -z).
+    rhand.add_camera(
+        name="right/hand_camera", pos=[0.0, 0.07, -0.06], xyaxes=[1, 0, 0, 0, -1, 0], fovy=70.0
+    )
 
 
 @dataclass(frozen=True)
@@ -288,20 +293,25 @@ class Whiteboard:
     def build(self, spec: mujoco.MjSpec) -> None:
         add_tools(spec, self.pattern_xy)
         world = spec.worldbody
-        # The reference pose as a ghost board (003 §IV-D: "a virtual model of the whiteboard was
-        # placed in the target configuration, as a visual aid").
+        # The reference pose as a ghost outline (003 §IV-D: "a virtual model of the whiteboard
+        # was placed in the target configuration, as a visual aid"); an outline, so it never
+        # hides the board's face.
         hx, hy = BOARD_HALF_M
-        world.add_geom(
-            name="target_board",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[hx, hy, 0.001],
-            pos=list(self.target_pos),
-            quat=list(self.target_quat),
-            contype=0,
-            conaffinity=0,
-            group=2,
-            rgba=[0.2, 0.8, 0.3, 0.25],
-        )
+        R = quat_to_mat(self.target_quat)
+        for k, (cx, cy, sx, sy) in enumerate(
+            ((0, hy, hx, 0.003), (0, -hy, hx, 0.003), (hx, 0, 0.003, hy), (-hx, 0, 0.003, hy))
+        ):
+            world.add_geom(
+                name=f"target_board{k}",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[sx, sy, 0.002],
+                pos=list(self.target_pos + R @ np.array([cx, cy, 0.0])),
+                quat=list(self.target_quat),
+                contype=0,
+                conaffinity=0,
+                group=2,
+                rgba=[0.2, 0.8, 0.3, 0.6],
+            )
         world.add_camera(
             name="overview", pos=[2.0, 0.0, 0.9], xyaxes=[0.0, 1.0, 0.0, -0.35, 0.0, 0.94]
         )

@@ -290,8 +290,9 @@ class FalconConfig:
     * intention prediction: ``intention_min_travel_m`` = 5 mm (≈ 80× the Falcon's 400 dpi
       resolution, 0.15 rad of rotation), ``intention_dominance`` = 2, ``unlock_travel_m`` = 2 cm
       (where the perpendicular field, K C = 450 N/m on the handle, saturates the Falcon's 8.9 N);
-      a lock ends when the handle rests: slower than ``rest_speed_m_s`` = 5 mm/s (a stationary
-      hand's drift) for ``rest_unlock_s`` = 0.3 s (longer than the pauses inside one motion).
+      a lock ends when the handle rests: slower than ``rest_speed_m_s`` = 2 cm/s (above the
+      ≈ 1 cm/s of physiological tremor, below voluntary motion; speed low-passed over ~3
+      samples) for ``rest_unlock_s`` = 0.3 s (longer than the pauses inside one motion).
     * ``max_force_n``: the Falcon's peak force (datasheet). ``sample_period_s``: the device
       sample period, used for ė in eq. 13 when D > 0 (the env's 20 ms operator step).
     """
@@ -305,7 +306,7 @@ class FalconConfig:
     intention_min_travel_m: float = 0.005
     intention_dominance: float = 2.0
     unlock_travel_m: float = 0.02
-    rest_speed_m_s: float = 0.005
+    rest_speed_m_s: float = 0.02
     rest_unlock_s: float = 0.3
     lock_command: bool = False
     max_force_n: float = FALCON_MAX_FORCE_N
@@ -377,6 +378,7 @@ class FalconInterface:
     def _clear_lock(self) -> None:
         self._last_handle: np.ndarray | None = None
         self._rest_s = 0.0
+        self._speed = 0.0
         self._locked_axis: int | None = None
         self._lock_handle = np.zeros(3)
         self._rpy_lock = np.zeros(3)

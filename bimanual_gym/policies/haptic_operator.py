@@ -10,7 +10,8 @@ a floor), plan a minimum-jerk handle movement correcting ``aim_gain`` of it (amp
 then orientation one Euler axis at a time (the axis with the largest perceived error: 003's
 map moves each handle axis along one Euler angle) — where the hand leaks into the two other
 axes by ``ori_coupling`` of the movement (003 §IV-C.1: "the three rotations were highly
-coupled"). When a movement would leave the Falcon's workspace the operator clutches: releases the
+coupled"), a drift that builds up as the movement goes on (∝ s² of the minimum-jerk progress
+s), so an intention prediction that locks early in the movement can hold most of it back. When a movement would leave the Falcon's workspace the operator clutches: releases the
 deadman, recentres the handle, presses again. Done when both perceived errors are within
 tolerance: the deadman is released.
 
@@ -55,6 +56,7 @@ from bimanual_gym.robots.ik import solve_ik
 from bimanual_gym.trajectory import min_jerk
 
 FALCON_REACH_M = 0.045  # the handle's usable half-range (workspace ±0.0508 m, margin)
+CLUTCH_TO_M = 0.035  # where a clutching hand puts the handle, on the axes that ran out
 
 
 @dataclass(frozen=True)
@@ -221,6 +223,7 @@ class _FalconHand:
         self.mode_button = (0.0, 0.0)  # (position, orientation) pressed
         self.mode = "position"
         self.segment: tuple[float, np.ndarray, np.ndarray, float] | None = None
+        self.axis = 0  # the handle axis the current orientation movement means to move along
         self.wait_until = 0.0
         self.clutch: list | None = None
         self.tremor = _Noise(op.rng, 3, 0.1, op.dt)
@@ -271,14 +274,19 @@ class _FalconHand:
         if self.segment is not None:
             t0, start, end, dur = self.segment
             s, _ = min_jerk((t - t0) / dur)
-            self.hand = start + s * (end - start)
+            # The meant axes follow the minimum-jerk profile; the leak into the others builds
+            # up as the movement goes on (s²: a path that curves away, not a tilted line).
+            drift = np.arange(3) != self.axis if self.mode == "orientation" else np.zeros(3, bool)
+            self.hand = start + np.where(drift, s * s, s) * (end - start)
             if t - t0 >= dur:
-                # In orientation mode the hand settles where the lock's field left the handle
-                # (it accepts the constraint rather than fight it); in position mode the field
-                # fades as the arm catches up, and the hand holds its aim. Then it watches.
+                # In orientation mode the hand yields to the lock's field on the axes it did
+                # not mean to move (it accepts the constraint there) and keeps its aim on the
+                # one it did; in position mode the field fades as the arm catches up, and the
+                # hand holds its aim. Then it watches.
                 self.segment = None
                 if self.mode == "orientation":
-                    self.hand = self.handle.copy()
+                    others = np.arange(3) != self.axis
+                    self.hand[others] = self.handle[others]
                 self.wait_until = t + p.dwell_s
             return False
         moving = self._board_moving(observation)
@@ -300,6 +308,7 @@ class _FalconHand:
             if abs(e_rpy[axis]) <= p.ori_tolerance_rad:
                 self._switch("position")
                 return False
+            self.axis = axis
             move = np.zeros(3)
             move[axis] = e_rpy[axis] / self.C[axis] * p.aim_gain
             leak = op.rng.normal(size=3) * p.ori_coupling * abs(move[axis])
@@ -307,9 +316,17 @@ class _FalconHand:
             move += leak
         move *= 1.0 + p.aim_noise * op.rng.normal()
         end = self.hand + move
-        if np.any(np.abs(end) > FALCON_REACH_M):
-            self._start_clutch(move)
-            return False
+        # Only the axes the operator means to move can run out of room (a leak is clipped).
+        meant = np.ones(3, dtype=bool) if self.mode == "position" else np.arange(3) == self.axis
+        over = (np.abs(end) > FALCON_REACH_M) & meant
+        if np.any(over):
+            # Clutch if that buys room (the hand is not already at the far side of the axes
+            # that run out), else move as far as the workspace allows.
+            far_side = -np.sign(move) * CLUTCH_TO_M
+            if np.any(over & (np.abs(self.hand - far_side) > 0.01)):
+                self._start_clutch(over, far_side)
+                return False
+            end = np.clip(end, -FALCON_REACH_M, FALCON_REACH_M)
         self.segment = (t, self.hand.copy(), end, p.submovement_s)
         self.counts[self.mode] += 1
         return False
@@ -320,13 +337,11 @@ class _FalconHand:
         self.mode_button = (1.0, 0.0) if mode == "position" else (0.0, 1.0)
         self.wait_until = self.op.t + self.p.dwell_s
 
-    def _start_clutch(self, move: np.ndarray) -> None:
-        """Release, bring the handle back so the move fits, press again."""
+    def _start_clutch(self, over: np.ndarray, far_side: np.ndarray) -> None:
+        """Release, bring the handle to the far side of the axes that ran out, press again."""
         t, p = self.op.t, self.p
         self.counts["clutch"] += 1
-        recentred = np.clip(
-            -0.5 * np.sign(move) * np.minimum(np.abs(move), FALCON_REACH_M), -0.04, 0.04
-        )
+        recentred = np.where(over, far_side, self.hand)
         self.clutch = [
             (t + 0.15, 0.0, self.hand.copy()),
             (t + 0.15 + p.submovement_s, 0.0, recentred),

@@ -1,7 +1,8 @@
 """Shared-autonomy layers as Gymnasium wrappers, and learning-friendly wrappers."""
 
 from bimanual_gym.wrappers.autonomy_wrapper import AutonomyWrapper
+from bimanual_gym.wrappers.force_gui import ForceGraphGui
 from bimanual_gym.wrappers.haptic_assistance import HapticAssistance
 from bimanual_gym.wrappers.synergistic import SynergisticSingleArm
 
-__all__ = ["AutonomyWrapper", "HapticAssistance", "SynergisticSingleArm"]
+__all__ = ["AutonomyWrapper", "ForceGraphGui", "HapticAssistance", "SynergisticSingleArm"]
