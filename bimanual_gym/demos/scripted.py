@@ -13,10 +13,10 @@ import numpy as np
 
 from bimanual_gym._extras import require
 from bimanual_gym.policies import OperatorParams, ScriptedOperator
+from bimanual_gym.policies.haptic_operator import HapticOperator, HapticOperatorParams
 from bimanual_gym.policies.plans import plan_for
 from bimanual_gym.policies.scripted_operator import Plan
 from bimanual_gym.policies.single_arm_plans import single_arm_plan_for
-from bimanual_gym.policies.haptic_operator import HapticOperator, HapticOperatorParams
 from bimanual_gym.wrappers import HapticAssistance, SynergisticSingleArm
 
 

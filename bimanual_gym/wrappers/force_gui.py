@@ -5,9 +5,9 @@ longitudinal force applied by the eraser ... two horizontal lines ... represent 
 applied force (negative values implied compression)": the 5 N line where the eraser starts to
 wipe, the 15 N line of the maximum safe force. :class:`ForceGraphGui` renders that pair: the
 camera (default ``right/hand_camera``, 003's right-hand camera along the eraser, which "helped
-the user to see where the eraser was pointing to"; ``front`` is the chest camera) on the left, the last ``history_s`` of the
-eraser's F_z (red) with the −5 N (cyan) and −15 N (blue) lines on the right. It changes nothing
-else: observation, action and reward pass through.
+the user to see where the eraser was pointing to"; ``front`` is the chest camera) on the left,
+the last ``history_s`` of the eraser's F_z (red) with the −5 N (cyan) and −15 N (blue) lines on
+the right. It changes nothing else: observation, action and reward pass through.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ class ForceGraphGui(gym.Wrapper):
         lo, hi = self.force_range_n
 
         def row(f: float) -> int:
-            return int(round((hi - f) / (hi - lo) * (height - 1)))
+            return round((hi - f) / (hi - lo) * (height - 1))
 
         img[row(0.0), :] = GREY
         for bound, color in zip(FORCE_BOUNDS_N, (CYAN, BLUE), strict=True):
@@ -92,7 +92,8 @@ class ForceGraphGui(gym.Wrapper):
             span = max(span, (self._history.maxlen - 1) * self._dt)
             x = (width - 1) * (1.0 - (t[-1] - t) / span)
             y = (hi - f) / (hi - lo) * (height - 1)
-            for (x0, y0), (x1, y1) in zip(zip(x[:-1], y[:-1]), zip(x[1:], y[1:]), strict=True):
+            for k in range(len(x) - 1):
+                x0, y0, x1, y1 = x[k], y[k], x[k + 1], y[k + 1]
                 n = int(max(abs(x1 - x0), abs(y1 - y0))) + 2
                 xs = np.linspace(x0, x1, n).round().astype(int)
                 ys = np.linspace(y0, y1, n).round().astype(int)
