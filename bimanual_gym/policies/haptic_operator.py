@@ -13,8 +13,8 @@ axes by ``ori_coupling`` of the movement (003 §IV-C.1: "the three rotations wer
 coupled"), a drift that builds up as the movement goes on (∝ s² of the minimum-jerk progress
 s), so an intention prediction that locks early in the movement can hold most of it back. When
 a movement would leave the Falcon's workspace the operator clutches: releases the deadman,
-brings the handle to the far side of the axis that ran out, presses again. Done when both perceived errors are within
-tolerance: the deadman is released.
+brings the handle to the far side of the axis that ran out, presses again. Done when both
+perceived errors are within tolerance: the deadman is released.
 
 **Omni, T2 (wipe).** Plans eraser poses on the board (approach, find contact, sweep passes along
 the board covering the pattern, then scrub the ink still visible), turns them into Omni joint
