@@ -210,7 +210,8 @@ def test_export_without_camera_float64(plain_session, plain_export):
 def test_task_and_robot_fallbacks():
     assert lx.task_description("BoxPickPlace").startswith("BoxPickPlace: pick the box up")
     assert lx.task_description("SomethingNew") == "SomethingNew"
-    assert set(lx.ROBOT_TYPES.values()) == {"bimanual_panda"}
+    assert set(lx.ROBOT_TYPES.values()) == {"bimanual_panda", "bimanual_baxter"}
+    assert lx.ROBOT_TYPES["WhiteboardWipe"] == "bimanual_baxter"
 
 
 def test_existing_output_refused_then_replaced(plain_session, plain_export, tmp_path):
@@ -277,3 +278,28 @@ def test_metadata_file_is_json(plain_export):
     data = json.loads((plain_export / lx.METADATA_FILE).read_text())
     assert data["frame_pairing"] == lx.FRAME_PAIRING
     assert data["float_dtype"] == "float64"
+
+
+def test_whiteboard_session_exports_and_replays(tmp_path):
+    """The haptic-device tasks go through the same export: device channels, decoded device
+    commands and PID references as named features, bit-exact replay from the dataset."""
+    from bimanual_gym.policies.haptic_operator import HapticOperator, HapticOperatorParams
+    from bimanual_gym.wrappers import HapticAssistance
+
+    env = SessionRecorder(
+        HapticAssistance(gym.make("bimanual_gym/WhiteboardWipe-v0")), tmp_path / "s"
+    )
+    obs, _ = env.reset(seed=4)
+    op = HapticOperator(HapticOperatorParams(seed=4))
+    op.reset(env)
+    for _ in range(60):
+        obs, *_ = env.step(op.act(obs))
+    env.close()
+    root = lx.export_session(tmp_path / "s", "local/wipe", tmp_path / "ds", float_dtype="float64")
+    ds = lx.read_back(root, "local/wipe")
+    names = ds.meta.features["action"]["names"]
+    assert names[0] == "falcon/pos/x" and "omni/button/deadman" in names
+    assert "right/q/s0" in ds.meta.features["next.arm_targets"]["names"]
+    assert "left/pos_cmd/x" in ds.meta.features["next.operator_state"]["names"]
+    recorded, replayed = lx.replay_dataset_episode(root, 0)
+    np.testing.assert_array_equal(replayed, recorded)

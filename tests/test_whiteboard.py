@@ -395,3 +395,42 @@ def test_simulated_operator_completes_the_task_with_assistance(env_id):
     else:
         assert m["wiped_surface_pct"] >= 95.0 and m["board_dropped"] == 0.0
         assert m["bounded_force_pct"] > 40.0
+
+
+# --- recording and the GUI ---------------------------------------------------------------------
+
+
+def test_whiteboard_session_replays_bit_exactly(tmp_path):
+    from bimanual_gym.demos.recording import SessionRecorder, replay
+
+    env = SessionRecorder(HapticAssistance(gym.make(WIPE)), tmp_path)
+    obs, _ = env.reset(seed=3)
+    op = HapticOperator(HapticOperatorParams(seed=3))
+    op.reset(env)
+    for _ in range(80):
+        obs, *_ = env.step(op.act(obs))
+    env.close()
+    recorded, replayed = replay(tmp_path, 0)
+    for key in ("observation", "qpos", "qvel"):
+        np.testing.assert_array_equal(replayed[key], recorded[key])
+
+
+def test_force_graph_gui_draws_the_bounds_and_the_trace():
+    from bimanual_gym.wrappers import ForceGraphGui
+    from bimanual_gym.wrappers.force_gui import BLUE, CYAN, RED
+
+    env = ForceGraphGui(gym.make(WIPE), width=160, height=120)
+    env.reset(seed=0)
+    for d in np.linspace(-0.002, 0.01, 6):
+        press(env, d, 10)
+    img = env.graph()
+    assert img.shape == (120, 160, 3) and img.dtype == np.uint8
+    lo, hi = env.force_range_n
+    for bound, color in ((5.0, CYAN), (15.0, BLUE)):
+        row = round((hi + bound) / (hi - lo) * 119)
+        assert (img[row] == color).all(axis=1).sum() > 100  # the bound's line (under the trace)
+    assert (img == RED).all(axis=2).sum() > 15  # 1.2 s of trace in a 10 s window
+    with pytest.raises(ValueError, match="eraser"):
+        ForceGraphGui(gym.make("bimanual_gym/BoxPickPlace-v0"))
+    with pytest.raises(ValueError, match="camera"):
+        ForceGraphGui(gym.make(WIPE), camera="nope")

@@ -93,8 +93,27 @@ TASK_DESCRIPTIONS: dict[str, str] = {
     ),
 }
 
-# LeRobot's robot_type per task: every task here is two Franka Pandas side by side.
-ROBOT_TYPES: dict[str, str] = {name: "bimanual_panda" for name in TASK_DESCRIPTIONS}
+# LeRobot's robot_type per task: two Franka Pandas (000) or a Baxter (003).
+TASK_DESCRIPTIONS.update(
+    {
+        "WhiteboardPose": (
+            "WhiteboardPose: move the whiteboard held by the left arm to the reference pose "
+            "with the Falcon"
+        ),
+        "WhiteboardWipe": (
+            "WhiteboardWipe: wipe the ink off the whiteboard with the eraser on the right arm, "
+            "through the Omni, pressing 5 to 15 N without pulling the board off its magnets"
+        ),
+        "WhiteboardClean": (
+            "WhiteboardClean: place the whiteboard at the reference pose with the Falcon, then "
+            "wipe it with the Omni"
+        ),
+    }
+)
+ROBOT_TYPES: dict[str, str] = {
+    name: "bimanual_baxter" if name.startswith("Whiteboard") else "bimanual_panda"
+    for name in TASK_DESCRIPTIONS
+}
 DEFAULT_ROBOT_TYPE = "bimanual_panda"
 
 FRAME_PAIRING = (
