@@ -460,3 +460,13 @@ def test_force_feedback_saturates_and_holds_on_bad_input() -> None:
     np.testing.assert_array_equal(held, out)
     with pytest.raises(ValueError, match=r"shape \(3,\)"):
         omni.feedback.update(np.zeros(2))
+
+
+def test_falcon_sdk_frame_maps_to_cs0_axes_by_a_rotation():
+    from bimanual_gym.interface.haptic_devices import falcon_sdk_to_cs0
+
+    np.testing.assert_array_equal(falcon_sdk_to_cs0([0.0, 0.0, -0.01]), [0.01, 0.0, 0.0])
+    np.testing.assert_array_equal(falcon_sdk_to_cs0([-0.01, 0.0, 0.0]), [0.0, 0.01, 0.0])
+    np.testing.assert_array_equal(falcon_sdk_to_cs0([0.0, 0.01, 0.0]), [0.0, 0.0, 0.01])
+    M = np.column_stack([falcon_sdk_to_cs0(e) for e in np.eye(3)])
+    assert np.linalg.det(M) == pytest.approx(1.0)

@@ -112,13 +112,26 @@ BAXTER_HELD_JOINT = 2
 
 
 def falcon_layout() -> ChannelLayout:
-    """Falcon channels: ``falcon/pos/{x,y,z}`` [m], then ``falcon/button/<name>`` (7 channels)."""
+    """Falcon channels: ``falcon/pos/{x,y,z}`` [m], then ``falcon/button/<name>`` (7 channels).
+
+    The handle position is in axes parallel to the robot's CS0 (x forward, y left, z up, as
+    seen by an operator who looks through the robot's cameras, 003 §IV-D), about the centre of
+    the workspace; :func:`falcon_sdk_to_cs0` converts the Novint SDK's frame.
+    """
     return ChannelLayout(
         [
-            vec3("falcon/pos", -FALCON_POS_LIMIT_M, FALCON_POS_LIMIT_M, unit="m"),
+            vec3("falcon/pos", -FALCON_POS_LIMIT_M, FALCON_POS_LIMIT_M, unit="m, CS0 axes"),
             ChannelGroup("falcon/button", FALCON_BUTTONS, 0.0, 1.0, unit="1 pressed, 0 released"),
         ]
     )
+
+
+def falcon_sdk_to_cs0(pos_sdk_m: np.ndarray) -> np.ndarray:
+    """A handle position from the Novint Falcon SDK (x right, y up, z towards the user, metres
+    about the workspace centre) in the CS0-parallel axes of ``falcon/pos``: forward = −z,
+    left = −x, up = y (a right-handed rotation, so det(A) > 0 stays true, 003 §IV-C.1)."""
+    x, y, z = np.asarray(pos_sdk_m, dtype=float)
+    return np.array([-z, -x, y])
 
 
 def omni_layout() -> ChannelLayout:
