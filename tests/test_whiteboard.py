@@ -434,3 +434,26 @@ def test_force_graph_gui_draws_the_bounds_and_the_trace():
         ForceGraphGui(gym.make("bimanual_gym/BoxPickPlace-v0"))
     with pytest.raises(ValueError, match="camera"):
         ForceGraphGui(gym.make(WIPE), camera="nope")
+
+
+def test_simulated_subjects_are_reproducible_and_validated():
+    from bimanual_gym.policies.haptic_operator import sample_haptic_population
+
+    subjects = sample_haptic_population(3, np.random.default_rng(1))
+    assert subjects == sample_haptic_population(3, np.random.default_rng(1))
+    assert len({s.seed for s in subjects}) == 3
+    runs = []
+    for _ in range(2):
+        env = gym.make(CLEAN)
+        obs, _ = env.reset(seed=0)
+        op = HapticOperator(subjects[0])
+        op.reset(env)
+        actions = []
+        for _ in range(60):
+            a = op.act(obs)
+            actions.append(a)
+            obs, *_ = env.step(a)
+        runs.append(np.array(actions))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    with pytest.raises(ValueError, match="dwell_s"):
+        HapticOperatorParams(dwell_s=-1.0)

@@ -379,7 +379,7 @@ class TeleopEnv(gym.Env):
         # Where the gathered values (grouped by quantity) go in the per-arm layout.
         order = ("q", "qd", "ee_pos", "ee_quat", "sensors")
         self._obs_robot_idx = np.concatenate([np.r_[sl] for key in order for sl in gathers[key]])
-        start = sum(g.size for g in layout.groups) - (
+        start = layout.size - (
             self.interface.state_layout.size
             + self.interface.feedback_layout.size
             + self.task.observation_layout.size
