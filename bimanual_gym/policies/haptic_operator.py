@@ -34,7 +34,11 @@ eraser (the Omni is a ~1/2.8 scale of Baxter's arm: 0.133 m links against 0.37 m
 assistance reaches the robot in the simulation: through the operator's body, as in 003.
 
 Motor noise: tremor on the Falcon handle, joint noise on the Omni (correlated over
-``noise_correlation_s``).
+``noise_correlation_s``) and a slower wobble of how the stylus is held on its three gimbal joints
+(``omni_gimbal_noise_rad``, correlated over ``gimbal_noise_correlation_s``: the eraser's
+alignment with the board, 003 eq. 28-29). The operator tracks the board's pose as it sees it,
+low-passed over ``board_tracking_s``: it does not chase the millimetres the board yields when
+pressed (a 1 s tracker made the force loop four times stiffer than the arms are).
 """
 
 from __future__ import annotations
@@ -92,12 +96,14 @@ class HapticOperatorParams:
     perception_rel: float = 0.08
     tremor_m: float = 0.0002
     omni_joint_noise_rad: float = 0.0015
+    omni_gimbal_noise_rad: float = 0.02
+    gimbal_noise_correlation_s: float = 0.5
     noise_correlation_s: float = 0.15
     wipe_speed_m_s: float = 0.02
     target_force_n: float = 10.0
     force_gain_m_per_ns: float = 0.0008
     max_press_speed_m_s: float = 0.01
-    board_tracking_s: float = 1.0
+    board_tracking_s: float = 3.0
     contact_force_n: float = 2.0
     visual_force_period_s: float = 0.5
     visual_force_noise_n: float = 1.5
@@ -133,6 +139,7 @@ def sample_haptic_population(
                 ori_coupling=base.ori_coupling * float(rng.uniform(0.6, 1.5)),
                 tremor_m=base.tremor_m * (1.5 - skill),
                 omni_joint_noise_rad=base.omni_joint_noise_rad * (1.6 - skill),
+                omni_gimbal_noise_rad=base.omni_gimbal_noise_rad * (1.6 - skill),
                 wipe_speed_m_s=base.wipe_speed_m_s * float(rng.uniform(0.7, 1.4)),
                 target_force_n=float(rng.uniform(8.0, 12.0)),
                 force_gain_m_per_ns=base.force_gain_m_per_ns * float(rng.uniform(0.6, 1.8)),
@@ -384,6 +391,7 @@ class _OmniHand:
         self.scratch.qpos[:] = env.data.qpos
         self.deadman = 0.0
         self.noise = _Noise(op.rng, 6, self.p.noise_correlation_s, op.dt)
+        self.gimbal = _Noise(op.rng, 3, self.p.gimbal_noise_correlation_s, op.dt)
         # The board frame as the operator sees it (it hardly moves in T2).
         self.depth = -0.01  # commanded eraser face position below the board surface [m]
         self.plan: list[tuple[np.ndarray, float]] = []  # (board-frame xy target, speed)
@@ -530,5 +538,6 @@ class _OmniHand:
         q_p = self.E.T @ (self.q - self.f)  # eq. 15 inverted (E: one ±1 per column)
         if self.deadman:
             q_p = q_p + p.omni_joint_noise_rad * self.noise()
+            q_p[3:] += p.omni_gimbal_noise_rad * self.gimbal()  # how the stylus is held
         q_p = np.clip(q_p, self.lo, self.hi)
         return np.array([*q_p, self.deadman, 0.0])
