@@ -58,11 +58,19 @@ class BenchmarkResult:
         return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
-def _record_actions(env_id: str, seed: int) -> list[np.ndarray]:
-    from bimanual_gym.policies import ScriptedOperator
+def _make(env_id: str) -> gym.Env:
+    """The env as its default simulated operator drives it (armbands calibrated, or the haptic
+    devices with assistance)."""
+    from bimanual_gym.demos.scripted import default_strategy, make_env
 
-    operator = ScriptedOperator(seed=seed)
-    env = gym.make(env_id, operator=operator.myo_config())
+    return make_env(env_id, None, default_strategy(env_id))
+
+
+def _record_actions(env_id: str, seed: int) -> list[np.ndarray]:
+    from bimanual_gym.demos.scripted import default_strategy, scripted_operator
+
+    env = _make(env_id)
+    operator = scripted_operator(env, default_strategy(env_id), seed)
     obs, _ = env.reset(seed=seed)
     operator.reset(env.unwrapped)
     actions = []
@@ -86,16 +94,15 @@ def benchmark(env_id: str = "bimanual_gym/BoxPickPlace-v0", seed: int = 0, repea
     the ratio is the median of the per-repeat ratios, so a slow spell of the (shared, noisy)
     machine during one pass does not decide it.
     """
-    from bimanual_gym.policies import ScriptedOperator
-
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     actions = _record_actions(env_id, seed)
-    env = gym.make(env_id, operator=ScriptedOperator(seed=seed).myo_config()).unwrapped
+    env = _make(env_id).unwrapped
     model, data = env.model, env.data
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
     size = mujoco.mj_stateSize(model, spec)
-    written = ("actuator_gear", "actuator_biasprm", "wrap_prm")  # what the controllers set
+    # What the controllers and tasks write into the model (the rest is in the state).
+    written = ("actuator_gear", "actuator_biasprm", "wrap_prm", "body_gravcomp", "geom_rgba")
     env.reset(seed=seed)
     states, settings = [], []
     for action in actions:

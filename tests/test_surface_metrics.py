@@ -358,3 +358,21 @@ def test_streaming_bounded_time_survives_a_flat_signal():
     out = m.metrics()
     # 0→-10 crosses -5 halfway through its interval: 0.01 s, then two flat in-bounds intervals.
     assert out["bounded_force_pct"] == pytest.approx(100.0 * 0.05 / 0.08)
+
+
+def test_scalar_and_vectorised_interval_times_agree():
+    from bimanual_gym.envs.surface_metrics import (
+        _interval_time_within,
+        _interval_time_within_scalar,
+    )
+
+    rng = np.random.default_rng(0)
+    t0 = rng.uniform(0.0, 10.0, 500)
+    t1 = t0 + rng.uniform(0.001, 0.1, 500)
+    x0 = rng.uniform(-20.0, 5.0, 500)
+    x1 = np.where(rng.random(500) < 0.2, x0, rng.uniform(-20.0, 5.0, 500))  # some flat
+    t_end = rng.uniform(0.0, 10.0, 500)
+    vec = _interval_time_within(t0, t1, x0, x1, -15.0, -5.0, t_end)
+    for k in range(500):
+        args = (t0[k], t1[k], x0[k], x1[k], -15.0, -5.0, t_end[k])
+        assert _interval_time_within_scalar(*map(float, args)) == pytest.approx(vec[k], abs=1e-12)

@@ -45,6 +45,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from bimanual_gym.geometry import quat_conj, quat_mul, quat_to_mat, quat_to_rotvec
@@ -265,6 +266,23 @@ def _interval_time_within(
     return np.maximum(frac, 0.0) * span
 
 
+def _interval_time_within_scalar(
+    t0: float, t1: float, x0: float, x1: float, lo: float, hi: float, t_end: float
+) -> float:
+    """:func:`_interval_time_within` for one interval, on Python floats (the streaming path:
+    numpy's per-call overhead is 50x the arithmetic here)."""
+    span = t1 - t0
+    s_end = min(max((t_end - t0) / span, 0.0), 1.0)
+    dx = x1 - x0
+    if dx == 0.0:
+        s_a, s_b = (0.0, 1.0) if lo <= x0 <= hi else (1.0, 0.0)
+    else:
+        s_lo, s_hi = (lo - x0) / dx, (hi - x0) / dx
+        s_a, s_b = min(s_lo, s_hi), max(s_lo, s_hi)
+    frac = min(max(s_b, 0.0), s_end) - min(max(s_a, 0.0), s_end)
+    return max(frac, 0.0) * span
+
+
 def time_within(
     t: np.ndarray, x: np.ndarray, lo: float, hi: float, t_max_s: float = math.inf
 ) -> float:
@@ -413,7 +431,10 @@ class SurfaceMetrics:
     ) -> None:
         self.config = config if config is not None else SurfaceMetricsConfig()
         self._target_pos = np.array(self.config.target_pos_m)
+        self._target_pos_list = [float(v) for v in self.config.target_pos_m]
         self._target_quat = np.array(self.config.target_quat_wxyz)
+        self._dq = np.empty(4)
+        self._w = np.empty(3)
         self.pattern = None if pattern is None else np.asarray(pattern, dtype=bool)
         self.reset()
 
@@ -472,20 +493,18 @@ class SurfaceMetrics:
             t_end = self._t0 + c.t_max_s
             if fz is not None and self._prev_fz is not None:
                 lo, hi = c.force_bounds_n
-                self._t_bounded_force += float(
-                    _interval_time_within(self._t_last, t, self._prev_fz, fz, -hi, -lo, t_end)
+                self._t_bounded_force += _interval_time_within_scalar(
+                    self._t_last, t, self._prev_fz, fz, -hi, -lo, t_end
                 )
             if a is not None and self._prev_alignment is not None:
-                self._t_aligned += float(
-                    _interval_time_within(
-                        self._t_last,
-                        t,
-                        self._prev_alignment,
-                        a,
-                        -math.inf,
-                        c.alignment_threshold,
-                        t_end,
-                    )
+                self._t_aligned += _interval_time_within_scalar(
+                    self._t_last,
+                    t,
+                    self._prev_alignment,
+                    a,
+                    -math.inf,
+                    c.alignment_threshold,
+                    t_end,
                 )
         self._t_last = t
         self._prev_fz, self._prev_alignment = fz, a
@@ -493,10 +512,12 @@ class SurfaceMetrics:
         if t - self._t0 > c.t_max_s:
             return  # past the trial window: only the duration and the cut interval count
         self.count += 1
-        pos = np.asarray(pos_m, dtype=float)
-        quat = np.asarray(quat_wxyz, dtype=float)
-        self._e_p = float(position_error(pos, self._target_pos))
-        self._e_o = float(orientation_error(quat, self._target_quat))
+        # Plain floats below: this runs every env step, on 3- and 4-vectors.
+        pos = [float(v) for v in pos_m]
+        quat = np.array(quat_wxyz, dtype=float)
+        self._e_p = math.dist(pos, self._target_pos_list)
+        dot = float(quat @ self._target_quat)
+        self._e_o = math.acos(min(1.0, max(-1.0, 2.0 * dot * dot - 1.0)))
         self._err_sum += 0.5 * self._e_p / c.ep0_m + 0.5 * self._e_o / c.eo0_rad
         if self._prev is not None:
             self._kinematics(t, pos, quat)
@@ -507,21 +528,31 @@ class SurfaceMetrics:
             w = np.asarray(wiped, dtype=bool)
             self._wiped = w.copy() if self._wiped is None else (self._wiped | w)
 
-    def _kinematics(self, t: float, pos: np.ndarray, quat: np.ndarray) -> None:
+    def _kinematics(self, t: float, pos: list[float], quat: np.ndarray) -> None:
         t0, pos0, quat0 = self._prev
         dt = t - t0
         t_mid = 0.5 * (t + t0)
-        v = (pos - pos0) / dt
-        w = _rotvec_between(quat0, quat) / dt
+        v = [(p - p0) / dt for p, p0 in zip(pos, pos0, strict=True)]
+        # ω = rotvec(q ⊗ q0*) / dt, as _rotvec_between (MuJoCo's quaternion calls: C, no copies).
+        conj0 = self._dq.copy()
+        mujoco.mju_negQuat(conj0, quat0)
+        mujoco.mju_mulQuat(self._dq, quat, conj0)
+        if self._dq[0] < 0.0:
+            self._dq *= -1.0
+        mujoco.mju_quat2Vel(self._w, self._dq, dt)
+        w = self._w.tolist()
         m = self._max
-        m["v"] = max(m["v"], float(np.linalg.norm(v)))
-        m["w"] = max(m["w"], float(np.linalg.norm(w)))
+        m["v"] = max(m["v"], math.hypot(*v))
+        m["w"] = max(m["w"], math.hypot(*w))
         self._v_hist.append((t_mid, v, w))
         if len(self._v_hist) == 3:
             (m0, v0, w0), (m1, v1, w1), (m2, v2, w2) = self._v_hist
             for key, x0, x1, x2 in (("jv", v0, v1, v2), ("jw", w0, w1, w2)):
-                j = 2.0 * ((x2 - x1) / (m2 - m1) - (x1 - x0) / (m1 - m0)) / (m2 - m0)
-                m[key] = max(m[key], float(np.linalg.norm(j)))
+                j = [
+                    2.0 * ((c - b) / (m2 - m1) - (b - a) / (m1 - m0)) / (m2 - m0)
+                    for a, b, c in zip(x0, x1, x2, strict=True)
+                ]
+                m[key] = max(m[key], math.hypot(*j))
             self._v_hist.pop(0)
 
     def _forces(

@@ -59,7 +59,12 @@ import numpy as np
 from bimanual_gym.channels import ChannelLayout, quat, scalar, vec3
 from bimanual_gym.control.kinematic import KinematicConfig, KinematicPid, add_joint_servos
 from bimanual_gym.envs import surface_metrics as sm
-from bimanual_gym.envs.workcell import StepOutcome, outcome_terms
+from bimanual_gym.envs.workcell import (
+    StepOutcome,
+    add_contact_sensor,
+    contact_sensor_adr,
+    outcome_terms,
+)
 from bimanual_gym.geometry import mat_to_quat, quat_to_mat
 from bimanual_gym.robots.baxter import BAXTER, baxter_spec
 
@@ -77,6 +82,7 @@ FT_BODY_MASS_KG = 0.2
 CELL_M = 0.01
 WIPE_GAP_M = 0.001
 DETACH_FORCE_N = 32.0
+_EQUALITY = mujoco.mjtConstraint.mjCNSTR_EQUALITY
 # Baxter's pedestal: the floor is 0.93 m below the torso frame (baxter.xml).
 FLOOR_Z_M = -0.93
 
@@ -197,6 +203,7 @@ def add_tools(spec: mujoco.MjSpec, pattern_xy: np.ndarray) -> None:
         solref=[0.01, 1.0],
     )
     spec.site("right/ee").pos = [0.0, 0.0, ERASER_FACE_Z_M]
+    add_contact_sensor(spec, "eraser_board", "right/eraser", "board")
     # 003 §IV-D: "Baxter's right hand camera ... facing longitudinally with the eraser", beside
     # it and looking along the eraser's axis (a camera looks along its -z).
     rhand.add_camera(
@@ -251,6 +258,8 @@ class ToolReading:
     contact: bool  # eraser touching the board
     alignment: float  # a(t) = B_w · B_e, 003 eq. 28
     magnet_force_n: float  # along the board normal, carried by the weld
+    position_error_m: float  # the board's, 003 eq. 17
+    orientation_error_rad: float  # the board's, 003 eq. 18
 
 
 class Whiteboard:
@@ -288,6 +297,7 @@ class Whiteboard:
         )
         self._metrics = {t: sm.SurfaceMetrics(c.metrics, pattern=None) for t in c.subtasks}
         self._episode = _Episode()
+        self._reading: tuple[float, ToolReading] | None = None
 
     # -- scene --------------------------------------------------------------------------------
     def build(self, spec: mujoco.MjSpec) -> None:
@@ -329,8 +339,7 @@ class Whiteboard:
         self._right_hand = model.body("right/hand").id
         self._eraser_site = model.site("right/ee").id
         self._ft_site = model.site("right/flange").id
-        self._eraser_geom = model.geom("right/eraser").id
-        self._board_geom = model.geom("board").id
+        self._contact_adr = contact_sensor_adr(model, "eraser_board")
         self._ink_geoms = np.array([model.geom(f"ink{k}").id for k in range(len(self.pattern_xy))])
         self._ink_rgba = model.geom_rgba[self._ink_geoms].copy()
         f = model.sensor("right/ft_force")
@@ -370,12 +379,21 @@ class Whiteboard:
         model.body_gravcomp[self._board_body] = 1.0
         model.geom_rgba[self._ink_geoms] = self._ink_rgba
         self._episode = _Episode(wiped_cells=np.zeros(len(self.pattern_xy), dtype=bool))
+        self._reading = None
         for metrics in self._metrics.values():
             metrics.reset()
 
     # -- per step -----------------------------------------------------------------------------
     def read(self, data: mujoco.MjData) -> ToolReading:
-        """Both tools' poses, the eraser's compensated wrench, contact, alignment, magnet load."""
+        """Both tools' poses, the eraser's compensated wrench, contact, alignment, magnet load
+        (computed once per simulated instant: evaluate, observe and the feedback share it)."""
+        if self._reading is not None and self._reading[0] == data.time:
+            return self._reading[1]
+        reading = self._read(data)
+        self._reading = (data.time, reading)
+        return reading
+
+    def _read(self, data: mujoco.MjData) -> ToolReading:
         board_pos = data.xpos[self._board_body].copy()
         board_quat = data.xquat[self._board_body].copy()
         eraser_pos = data.site_xpos[self._eraser_site].copy()
@@ -386,7 +404,13 @@ class Whiteboard:
         # is the rest of it, with the sign flipped: F_ext = −(F − F_rest).
         hold = -self._tool_mass * (R_ft.T @ self._gravity)
         force = -(data.sensordata[self._ft[0]] - hold)
-        torque = -(data.sensordata[self._ft[1]] - np.cross(self._tool_com, hold))
+        c = self._tool_com  # c x hold, written out (np.cross costs 30x more here)
+        lever = [
+            c[1] * hold[2] - c[2] * hold[1],
+            c[2] * hold[0] - c[0] * hold[2],
+            c[0] * hold[1] - c[1] * hold[0],
+        ]
+        torque = -(data.sensordata[self._ft[1]] - lever)
         board_R = data.xmat[self._board_body].reshape(3, 3)
         alignment = float(board_R[:, 2] @ eraser_R[:, 2])
         return ToolReading(
@@ -396,25 +420,25 @@ class Whiteboard:
             eraser_quat=mat_to_quat(eraser_R),
             force_n=force,
             torque_nm=torque,
-            contact=self._touching(data),
+            contact=bool(data.sensordata[self._contact_adr] > 0),
             alignment=alignment,
             magnet_force_n=self._magnet_force(data, board_R[:, 2]),
+            position_error_m=math.dist(board_pos, self.target_pos),
+            orientation_error_rad=math.acos(
+                min(1.0, max(-1.0, 2.0 * float(board_quat @ self.target_quat) ** 2 - 1.0))
+            ),
         )
-
-    def _touching(self, data: mujoco.MjData) -> bool:
-        pair = {self._eraser_geom, self._board_geom}
-        return any({int(c.geom[0]), int(c.geom[1])} == pair for c in data.contact[: data.ncon])
 
     def _magnet_force(self, data: mujoco.MjData, normal: np.ndarray) -> float:
-        if not data.eq_active[self._weld]:
+        """|f · n|: the weld's constraint force (its first three rows: the force, world axes)
+        along the board normal. MuJoCo puts equality rows first, in the order of their ids; the
+        weld is this scene's only equality, so its rows are 0-2 while it is active."""
+        if not data.eq_active[self._weld] or data.nefc < 3:
             return 0.0
-        rows = np.flatnonzero(
-            (data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-            & (data.efc_id[: data.nefc] == self._weld)
-        )
-        if rows.size < 3:
-            return 0.0
-        return abs(float(data.efc_force[rows[:3]] @ normal))
+        if data.efc_type[0] != _EQUALITY or data.efc_id[0] != self._weld:
+            raise RuntimeError("the magnets' weld is not the first constraint")  # model changed
+        f = data.efc_force
+        return abs(f[0] * normal[0] + f[1] * normal[1] + f[2] * normal[2])
 
     def _wipe(self, data: mujoco.MjData, reading: ToolReading) -> np.ndarray:
         """Cells wiped at this step (mask over the pattern)."""
@@ -441,8 +465,8 @@ class Whiteboard:
                 r.board_pos,
                 r.board_quat,
                 [float(ep.attached)],
-                [float(sm.position_error(r.board_pos, self.target_pos))],
-                [float(sm.orientation_error(r.board_quat, self.target_quat))],
+                [r.position_error_m],
+                [r.orientation_error_rad],
                 r.force_n,
                 r.torque_nm,
                 [float(r.contact)],
@@ -475,8 +499,7 @@ class Whiteboard:
         }
         self._update_metrics(data.time, r, engaged)
 
-        e_p = float(sm.position_error(r.board_pos, self.target_pos))
-        e_o = float(sm.orientation_error(r.board_quat, self.target_quat))
+        e_p, e_o = r.position_error_m, r.orientation_error_rad
         wiped = self.wiped_pct()
         placed = e_p <= c.pose_tolerance_m and e_o <= c.pose_tolerance_rad
         if self.subtasks == ("pose",):
