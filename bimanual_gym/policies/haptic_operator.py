@@ -96,10 +96,10 @@ class HapticOperatorParams:
     perception_rel: float = 0.08
     tremor_m: float = 0.0002
     omni_joint_noise_rad: float = 0.0015
-    omni_gimbal_noise_rad: float = 0.02
+    omni_gimbal_noise_rad: float = 0.05
     gimbal_noise_correlation_s: float = 0.5
     noise_correlation_s: float = 0.15
-    wipe_speed_m_s: float = 0.02
+    wipe_speed_m_s: float = 0.01
     target_force_n: float = 10.0
     force_gain_m_per_ns: float = 0.0008
     max_press_speed_m_s: float = 0.01
