@@ -57,6 +57,12 @@ def test_start_poses_are_003s():
         obs, _ = env.reset(seed=0)
         assert named(env, obs, "board/position_error")[0] == pytest.approx(sm.EP0_M, rel=0.01)
         assert named(env, obs, "board/orientation_error")[0] == pytest.approx(sm.EO0_RAD, rel=0.01)
+    for env_id in (POSE, CLEAN):  # the right arm parked, clear of the board's sweep
+        env = gym.make(env_id)
+        env.reset(seed=0)
+        u = env.unwrapped
+        eraser = u.data.site_xpos[u.arms["right"].site_id]
+        assert np.linalg.norm(eraser - u.task.target_pos) > 0.5
     env = gym.make(WIPE)
     obs, _ = env.reset(seed=0)
     assert named(env, obs, "board/position_error")[0] < 1e-5
@@ -368,6 +374,10 @@ def test_metrics_start_at_the_first_deadman_press():
         _, _, _, _, info = env.step(action())
     assert info["metrics"]["duration_s"] == 0.0
     assert set(sm.T1_METRIC_KEYS) <= set(info["metrics"])
+    u = env.unwrapped  # the Omni map centres on the parked right arm: released, it holds there
+    np.testing.assert_allclose(
+        u.operator_state["right"].q_rad, u.task.home_joint_positions["right"]
+    )
     for _ in range(11):
         _, _, _, _, info = env.step(action(falcon((0, 0, 0), 1.0, 1.0)))
     assert info["metrics"]["duration_s"] == pytest.approx(0.2)
@@ -377,7 +387,7 @@ def test_metrics_start_at_the_first_deadman_press():
     assert "pose/duration_s" in info["metrics"] and "wipe/bounded_force_pct" in info["metrics"]
 
 
-@pytest.mark.parametrize("env_id", [POSE, WIPE])
+@pytest.mark.parametrize("env_id", [POSE, WIPE, CLEAN])
 def test_simulated_operator_completes_the_task_with_assistance(env_id):
     env = HapticAssistance(gym.make(env_id))
     obs, _ = env.reset(seed=0)
@@ -392,6 +402,8 @@ def test_simulated_operator_completes_the_task_with_assistance(env_id):
     assert info["is_success"], m
     if env_id == POSE:
         assert m["final_position_error_m"] < 0.03 and m["final_orientation_error_rad"] < 0.1
+    elif env_id == CLEAN:
+        assert m["pose/final_position_error_m"] < 0.05 and m["wipe/wiped_surface_pct"] >= 95.0
     else:
         assert m["wiped_surface_pct"] >= 95.0 and m["board_dropped"] == 0.0
         assert m["bounded_force_pct"] > 40.0

@@ -10,7 +10,7 @@ from bimanual_gym.envs.box_pick_place import BoxPickPlace, BoxPickPlaceConfig
 from bimanual_gym.envs.box_rotate import BoxRotate, BoxRotateConfig
 from bimanual_gym.envs.box_tilt import BoxTilt, BoxTiltConfig
 from bimanual_gym.envs.teleop_env import Task, TeleopEnv
-from bimanual_gym.envs.whiteboard import RIGHT_Q_HOME, Whiteboard, WhiteboardConfig
+from bimanual_gym.envs.whiteboard import Whiteboard, WhiteboardConfig, right_start
 from bimanual_gym.interface.haptic_devices import FalconConfig, OmniConfig
 from bimanual_gym.interface.haptic_teleop import HAPTIC_SAMPLE_PERIOD_S, HapticDevices
 from bimanual_gym.interface.myo_armbands import MYO_SAMPLE_PERIOD_S, MyoArmbands, MyoConfig
@@ -75,10 +75,10 @@ def make_box_tilt(
     return _myo_env(BoxTilt(task), operator, impedance, render_mode, width, height)
 
 
-def whiteboard_omni_config(**kwargs: float) -> OmniConfig:
-    """The Omni map of the whiteboard tasks: the middle of its ranges is the right arm's start
+def whiteboard_omni_config(subtasks: tuple[str, ...] = ("wipe",), **kwargs: float) -> OmniConfig:
+    """The Omni map of a whiteboard task: the middle of its ranges is the right arm's start
     posture (e0 held at its start angle, 003 §IV-C.2)."""
-    return OmniConfig.centred_at(RIGHT_Q_HOME, **kwargs)
+    return OmniConfig.centred_at(right_start(subtasks), **kwargs)
 
 
 def _whiteboard_env(
@@ -98,7 +98,7 @@ def _whiteboard_env(
         raise ValueError(f"this env's subtasks are {subtasks}, the config has {task.subtasks}")
     return TeleopEnv(
         Whiteboard(task),
-        HapticDevices(falcon, omni if omni is not None else whiteboard_omni_config()),
+        HapticDevices(falcon, omni if omni is not None else whiteboard_omni_config(subtasks)),
         controller=controller,
         render_mode=render_mode,
         width=width,

@@ -93,6 +93,16 @@ FLOOR_Z_M = -0.93
 LEFT_Q_START = (-0.2985, -0.6625, -0.1711, 0.6868, 0.0039, 1.191, 0.2087)
 LEFT_Q_TARGET = (-0.426725, -0.768932, -0.75039, 1.744057, -0.421179, 0.731091, -2.158723)
 RIGHT_Q_HOME = (-0.025007, 0.693867, 1.0, 0.833786, 0.565207, 1.865996, -0.0688)
+# Where the right arm waits while the board is being placed (T1, Clean): swung 0.8 rad out on
+# s0, clear of the board's sweep (e0 the same: it is the joint the Omni map holds).
+RIGHT_Q_PARK = (-0.825007, *RIGHT_Q_HOME[1:])
+
+
+def right_start(subtasks: tuple[str, ...]) -> tuple[float, ...]:
+    """The right arm's start: facing the board for T2 alone, parked when the board moves."""
+    return RIGHT_Q_PARK if "pose" in subtasks else RIGHT_Q_HOME
+
+
 ERASER_STANDOFF_M = 0.18
 
 
@@ -277,7 +287,8 @@ class Whiteboard:
         self.time_limit_s = c.time_limit_s
         self.pattern_xy, self.pattern_mask = ink_pattern()
         left = LEFT_Q_TARGET if c.subtasks == ("wipe",) else LEFT_Q_START
-        self.home_joint_positions = {"left": np.array(left), "right": np.array(RIGHT_Q_HOME)}
+        right = right_start(c.subtasks)
+        self.home_joint_positions = {"left": np.array(left), "right": np.array(right)}
         self.home_hand_poses: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.target_pos = np.array(c.metrics.target_pos_m)
         self.target_quat = np.array(c.metrics.target_quat_wxyz)

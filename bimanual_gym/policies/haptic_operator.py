@@ -61,6 +61,7 @@ from bimanual_gym.robots.ik import solve_ik
 from bimanual_gym.trajectory import min_jerk
 
 FALCON_REACH_M = 0.045  # the handle's usable half-range (workspace ±0.0508 m, margin)
+REACH_S = 3.0  # the eraser's move from a parked arm to its stand-off
 CLUTCH_TO_M = 0.035  # where a clutching hand puts the handle, on the axes that ran out
 
 
@@ -395,7 +396,8 @@ class _OmniHand:
         # The board frame as the operator sees it (it hardly moves in T2).
         self.depth = -0.01  # commanded eraser face position below the board surface [m]
         self.plan: list[tuple[np.ndarray, float]] = []  # (board-frame xy target, speed)
-        self.state = "approach"
+        self.state = "reach"
+        self.reach: tuple[float, np.ndarray, np.ndarray] | None = None  # t0, pos, quat at start
         self.xy = np.zeros(2)
         self.standoff = ERASER_STANDOFF_M
         self.force_seen = 0.0
@@ -463,6 +465,10 @@ class _OmniHand:
             return True
         self.deadman = 1.0
         force = self._perceived_force(observation)
+        if self.state == "reach":  # from wherever the eraser is to its stand-off, facing the board
+            if self._reach(observation):
+                self.state = "approach"
+            return False
         if self.state == "approach":
             self.standoff = max(0.01, self.standoff - 0.05 * dt)
             if self.standoff <= 0.01:
@@ -506,18 +512,43 @@ class _OmniHand:
         self._solve(observation)
         return False
 
-    def _solve(self, observation: np.ndarray) -> None:
-        """The Baxter joint angles that put the eraser where the operator means it."""
+    def _goal(self, observation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Where the operator means the eraser (face centre, rotation matrix) on the board."""
         board_pos, board_R = self._board(observation)
         # Eraser frame: z into the board, long side (x) across the sweeps (along the board's y).
         R_e = np.column_stack([board_R[:, 1], board_R[:, 0], -board_R[:, 2]])
-        target = board_pos + board_R[:, :2] @ self.xy - board_R[:, 2] * self.depth
+        return board_pos + board_R[:, :2] @ self.xy - board_R[:, 2] * self.depth, R_e
+
+    def _reach(self, observation: np.ndarray) -> bool:
+        """A minimum-jerk move of the eraser to its stand-off (the trial's first 3 s when the
+        arm starts parked); True when there."""
+        data = self.env.data
+        if self.reach is None:
+            quat = mat_to_quat(data.site_xmat[self.site].reshape(3, 3))
+            self.reach = (self.op.t, data.site_xpos[self.site].copy(), quat)
+        t0, pos0, quat0 = self.reach
+        self.depth = -self.standoff
+        goal_pos, goal_R = self._goal(observation)
+        goal_quat = mat_to_quat(goal_R)
+        s, _ = min_jerk((self.op.t - t0) / REACH_S)
+        if float(goal_quat @ quat0) < 0.0:
+            goal_quat = -goal_quat
+        quat = quat0 + s * (goal_quat - quat0)  # nlerp: a few tenths of a radian apart
+        self._solve_pose(pos0 + s * (goal_pos - pos0), quat / np.linalg.norm(quat))
+        return s >= 1.0
+
+    def _solve(self, observation: np.ndarray) -> None:
+        """The Baxter joint angles that put the eraser where the operator means it."""
+        target, R_e = self._goal(observation)
         # The stylus yields to the rendered force: F / k on the stylus, omni_scale at the eraser.
         rendered = self.op.obs(observation, "haptic/omni/force", 3)
         alpha = min(1.0, self.op.dt / max(self.p.hand_time_constant_s, 1e-9))
         goal = rendered * self.p.omni_scale / self.p.hand_stiffness_omni_n_m
         self.push_back += alpha * (goal - self.push_back)
-        target = target + self.push_back
+        self._solve_pose(target + self.push_back, mat_to_quat(R_e))
+
+    def _solve_pose(self, pos: np.ndarray, quat_wxyz: np.ndarray) -> None:
+        """Baxter's right-arm joints (e0 held) for the eraser at (pos, quat), warm-started."""
         self.scratch.qpos[self.env.arms["right"].qpos_ids] = self.q
         q, _ = solve_ik(
             self.env.model,
@@ -525,8 +556,8 @@ class _OmniHand:
             self.site,
             self.qpos_ids,
             self.dof_ids,
-            target,
-            mat_to_quat(R_e),
+            pos,
+            quat_wxyz,
             self.q[self.keep],
             iterations=8,
             tol=1e-6,
