@@ -22,7 +22,9 @@ Our readings, where 003 is silent (each is a config field):
   it, so the Falcon controls CSw; ``right/ee`` is CSe.
 * **Start of T1**: a left-arm posture whose board pose is e_p(0) = 0.66 m and e_o(0) = 2.34 rad
   from the target — 003 eq. 19's normalisers, so the simulated trial starts where 003's did
-  (``tests/test_whiteboard.py`` checks both to 1 %).
+  (``tests/test_whiteboard.py`` checks both to 1 %). The right arm waits parked, clear of the
+  board's sweep (a board turned near the target reaches 19 cm from its centre); in T2 alone it
+  starts with the eraser 18 cm off the board, facing it.
 * **Magnets** (``detach_force_n`` = 32 N): the weld holding the board breaks when the force it
   carries along the board normal (push or pull) exceeds it. 003 gives no figure but two
   outcomes that pin one: without assistance F_max = 29.09 ± 9.61 N and 7 of 21 subjects dropped
@@ -45,7 +47,7 @@ Our readings, where 003 is silent (each is a config field):
 * **Metrics** (003 §V-A, :mod:`~bimanual_gym.envs.surface_metrics`): T1's on the board's pose,
   T2's on the eraser (pose, force, torque, alignment with the board, wiped cells); the trial
   starts at the first deadman press (003 §V-A). ``WhiteboardClean`` reports both, prefixed
-  ``pose/`` and ``wipe/``.
+  ``pose/`` and ``wipe/``, each from its device's first deadman press to the episode's end.
 """
 
 from __future__ import annotations
