@@ -192,6 +192,8 @@ class HapticOperator:
             if tail in ("x", "w", "0"):
                 self.names.setdefault(head, i)
         self.subtasks = list(u.task.subtasks)
+        # The devices that render their feedback in this trial (the assistance condition).
+        self.rendering = {d for layer in u.autonomy for d in getattr(layer, "devices", ())}
         self.t = 0.0
         self.done = False
         self.falcon = _FalconHand(self, u)
@@ -426,8 +428,7 @@ class _OmniHand:
         """The axial force the operator believes the eraser applies (≥ 0: pressing)."""
         op, p = self.op, self.p
         t = op.t
-        rendered = op.obs(observation, "haptic/omni/force", 3)
-        felt = float(np.linalg.norm(rendered)) > 1e-9
+        felt = "omni" in op.rendering  # the subject knows whether the stylus pushes back
         actual = -float(op.obs(observation, "eraser/force/z")[0])
         self.force_history.append((t, actual))
         delay = p.haptic_delay_s if felt else p.reaction_delay_s
