@@ -488,6 +488,11 @@ class Whiteboard:
             )
         )
 
+    def ink_left(self) -> np.ndarray:
+        """Board-frame centres [m] of the pattern's cells not wiped yet, (n, 2)."""
+        cells = self._episode.wiped_cells
+        return self.pattern_xy if cells is None else self.pattern_xy[~cells]
+
     def wiped_pct(self) -> float:
         cells = self._episode.wiped_cells
         return 0.0 if cells is None or not cells.size else 100.0 * float(cells.mean())

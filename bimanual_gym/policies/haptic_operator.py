@@ -184,13 +184,8 @@ class HapticOperator:
         self.env = u
         self.dt = u.dt
         self.rng = np.random.default_rng(p.seed)
-        # Group name → first index (a vec3 "a/b" is "a/b/x".., a quaternion "a/b/w"..).
-        self.names: dict[str, int] = {}
-        for i, name in enumerate(u.observation_names):
-            self.names.setdefault(name, i)
-            head, _, tail = name.rpartition("/")
-            if tail in ("x", "w", "0"):
-                self.names.setdefault(head, i)
+        # The env's own channels lead the observation (wrappers append theirs).
+        self.layout = u.observation_layout
         self.subtasks = list(u.task.subtasks)
         # The devices that render their feedback in this trial (the assistance condition).
         self.rendering = {d for layer in u.autonomy for d in getattr(layer, "devices", ())}
@@ -201,9 +196,9 @@ class HapticOperator:
         self.phase = self.subtasks[0]
         self._start_at = p.reaction_delay_s + 0.5
 
-    def obs(self, observation: np.ndarray, name: str, n: int = 1) -> np.ndarray:
-        i = self.names[name]
-        return observation[i : i + n]
+    def obs(self, observation: np.ndarray, group: str) -> np.ndarray:
+        """The channels of one observation group (what the operator sees or feels of it)."""
+        return observation[self.layout.slice(group)]
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         self.t += self.dt
@@ -245,8 +240,8 @@ class _FalconHand:
     # What the operator sees (visual noise).
     def _perceive(self, observation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p, op = self.p, self.op
-        pos = op.obs(observation, "board/pos", 3)
-        quat = op.obs(observation, "board/quat", 4)
+        pos = op.obs(observation, "board/pos")
+        quat = op.obs(observation, "board/quat")
         e_pos = self.target_pos - pos
         e_pos = e_pos + op.rng.normal(size=3) * (
             p.perception_pos_m + p.perception_rel * np.abs(e_pos)
@@ -259,8 +254,8 @@ class _FalconHand:
 
     def _board_moving(self, observation: np.ndarray) -> bool:
         op = self.op
-        pos = op.obs(observation, "board/pos", 3).copy()
-        quat = op.obs(observation, "board/quat", 4).copy()
+        pos = op.obs(observation, "board/pos").copy()
+        quat = op.obs(observation, "board/quat").copy()
         prev, self._prev_board = self._prev_board, (pos, quat)
         if prev is None:
             return False
@@ -365,7 +360,7 @@ class _FalconHand:
 
     def channels(self, observation: np.ndarray) -> np.ndarray:
         op, p = self.op, self.p
-        force = op.obs(observation, "haptic/falcon/force", 3)
+        force = op.obs(observation, "haptic/falcon/force")
         # Compliant hand: the handle settles at hand + F / k with the hand's time constant.
         goal = self.hand + force / p.hand_stiffness_falcon_n_m + p.tremor_m * self.tremor()
         alpha = min(1.0, op.dt / max(p.hand_time_constant_s, 1e-9))
@@ -414,8 +409,8 @@ class _OmniHand:
         """The board pose as the operator tracks it: seen, low-passed over ``board_tracking_s``
         (an operator does not follow millimetre shifts of the board as it yields)."""
         op = self.op
-        pos = op.obs(observation, "board/pos", 3)
-        quat = op.obs(observation, "board/quat", 4)
+        pos = op.obs(observation, "board/pos")
+        quat = op.obs(observation, "board/quat")
         if self.board is None:
             self.board = (pos.copy(), quat.copy())
         a = min(1.0, op.dt / max(self.p.board_tracking_s, 1e-9))
@@ -429,7 +424,7 @@ class _OmniHand:
         op, p = self.op, self.p
         t = op.t
         felt = "omni" in op.rendering  # the subject knows whether the stylus pushes back
-        actual = -float(op.obs(observation, "eraser/force/z")[0])
+        actual = -float(op.obs(observation, "eraser/force")[2])
         self.force_history.append((t, actual))
         delay = p.haptic_delay_s if felt else p.reaction_delay_s
         while len(self.force_history) > 2 and self.force_history[1][0] <= t - delay:
@@ -443,9 +438,7 @@ class _OmniHand:
         return self.force_seen
 
     def _remaining_ink(self) -> np.ndarray:
-        task = self.env.task
-        cells = task._episode.wiped_cells
-        return task.pattern_xy[~cells] if cells is not None else task.pattern_xy
+        return self.env.task.ink_left()  # what the operator sees through the hand camera
 
     def _passes(self) -> list[tuple[np.ndarray, float]]:
         """Sweeps along the board's x at two heights: the eraser (12 cm across) covers the
@@ -542,7 +535,7 @@ class _OmniHand:
         """The Baxter joint angles that put the eraser where the operator means it."""
         target, R_e = self._goal(observation)
         # The stylus yields to the rendered force: F / k on the stylus, omni_scale at the eraser.
-        rendered = self.op.obs(observation, "haptic/omni/force", 3)
+        rendered = self.op.obs(observation, "haptic/omni/force")
         alpha = min(1.0, self.op.dt / max(self.p.hand_time_constant_s, 1e-9))
         goal = rendered * self.p.omni_scale / self.p.hand_stiffness_omni_n_m
         self.push_back += alpha * (goal - self.push_back)
