@@ -11,7 +11,11 @@ then orientation one Euler axis at a time (the axis with the largest perceived e
 map moves each handle axis along one Euler angle) — where the hand leaks into the two other
 axes by ``ori_coupling`` of the movement (003 §IV-C.1: "the three rotations were highly
 coupled"), a drift that builds up as the movement goes on (∝ s² of the minimum-jerk progress
-s), so an intention prediction that locks early in the movement can hold most of it back. When
+s), so an intention prediction that locks early in the movement can hold most of it back. And a
+rotation spread over several axes is hard to judge ("the users got confused and did not know how
+to compensate undesired rotations"): the orientation error off the largest axis adds
+``ori_confusion`` × its size to the perception noise of every axis (0.5: our choice, not
+fitted). When
 a movement would leave the Falcon's workspace the operator clutches: releases the deadman,
 brings the handle to the far side of the axis that ran out, presses again. Done when both
 perceived errors are within tolerance: the deadman is released.
@@ -90,6 +94,7 @@ class HapticOperatorParams:
     aim_gain: float = 0.85
     aim_noise: float = 0.12
     ori_coupling: float = 0.6
+    ori_confusion: float = 0.5
     pos_tolerance_m: float = 0.012
     ori_tolerance_rad: float = 0.05
     perception_pos_m: float = 0.003
@@ -247,8 +252,12 @@ class _FalconHand:
             p.perception_pos_m + p.perception_rel * np.abs(e_pos)
         )
         e_rpy = _wrap(self.target_rpy - quat_wxyz_to_rpy(quat))
+        # A rotation spread over several axes is hard to decompose by eye (003 §IV-C.1: users
+        # "got confused and did not know how to compensate undesired rotations"): the error
+        # off the largest axis blurs the judgement of every axis.
+        spread = float(np.linalg.norm(e_rpy) - np.max(np.abs(e_rpy)))
         e_rpy = e_rpy + op.rng.normal(size=3) * (
-            p.perception_ori_rad + p.perception_rel * np.abs(e_rpy)
+            p.perception_ori_rad + p.perception_rel * np.abs(e_rpy) + p.ori_confusion * spread
         )
         return e_pos, e_rpy
 
