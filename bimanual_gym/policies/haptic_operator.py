@@ -13,7 +13,8 @@ axes by ``ori_coupling`` of the movement (003 §IV-C.1: "the three rotations wer
 coupled"), a drift that builds up as the movement goes on (∝ s² of the minimum-jerk progress
 s), so an intention prediction that locks early in the movement can hold most of it back. And a
 rotation spread over several axes is hard to judge ("the users got confused and did not know how
-to compensate undesired rotations"): the orientation error off the largest axis adds
+to compensate undesired rotations"): the orientation error off the largest axis, beyond
+``ori_clear_spread_rad`` (0.1 rad: small combined errors are seen clearly), adds
 ``ori_confusion`` × its size to the perception noise of every axis (0.5: our choice, not
 fitted). When
 a movement would leave the Falcon's workspace the operator clutches: releases the deadman,
@@ -57,14 +58,14 @@ from bimanual_gym.envs.whiteboard import ERASER_STANDOFF_M
 from bimanual_gym.geometry import mat_to_quat, quat_to_mat
 from bimanual_gym.interface.haptic_devices import (
     BAXTER_HELD_JOINT,
-    FALCON_POS_LIMIT_M,
     OMNI_JOINT_RANGES_RAD,
     quat_wxyz_to_rpy,
 )
 from bimanual_gym.robots.ik import solve_ik
 from bimanual_gym.trajectory import min_jerk
 
-FALCON_REACH_M = 0.045  # the handle's usable half-range (workspace ±0.0508 m, margin)
+FALCON_WORKSPACE_M = 0.0508  # Novint Falcon: a 4" cube about its centre (datasheet)
+FALCON_REACH_M = 0.045  # the handle's comfortably usable half-range
 REACH_S = 3.0  # the eraser's move from a parked arm to its stand-off
 CLUTCH_TO_M = 0.035  # where a clutching hand puts the handle, on the axes that ran out
 
@@ -95,6 +96,7 @@ class HapticOperatorParams:
     aim_noise: float = 0.12
     ori_coupling: float = 0.6
     ori_confusion: float = 0.5
+    ori_clear_spread_rad: float = 0.1
     pos_tolerance_m: float = 0.012
     ori_tolerance_rad: float = 0.05
     perception_pos_m: float = 0.003
@@ -256,8 +258,9 @@ class _FalconHand:
         # "got confused and did not know how to compensate undesired rotations"): the error
         # off the largest axis blurs the judgement of every axis.
         spread = float(np.linalg.norm(e_rpy) - np.max(np.abs(e_rpy)))
+        confusion = p.ori_confusion * max(0.0, spread - p.ori_clear_spread_rad)
         e_rpy = e_rpy + op.rng.normal(size=3) * (
-            p.perception_ori_rad + p.perception_rel * np.abs(e_rpy) + p.ori_confusion * spread
+            p.perception_ori_rad + p.perception_rel * np.abs(e_rpy) + confusion
         )
         return e_pos, e_rpy
 
@@ -373,9 +376,12 @@ class _FalconHand:
         # Compliant hand: the handle settles at hand + F / k with the hand's time constant.
         goal = self.hand + force / p.hand_stiffness_falcon_n_m + p.tremor_m * self.tremor()
         alpha = min(1.0, op.dt / max(p.hand_time_constant_s, 1e-9))
-        self.handle = self.handle + alpha * (goal - self.handle)
-        handle = np.clip(self.handle, -FALCON_POS_LIMIT_M, FALCON_POS_LIMIT_M)
-        return np.array([*handle, self.deadman, *self.mode_button, 0.0])
+        # The handle stops at the Falcon's workspace; the hand's aim cannot outrun it either.
+        self.handle = np.clip(
+            self.handle + alpha * (goal - self.handle), -FALCON_WORKSPACE_M, FALCON_WORKSPACE_M
+        )
+        self.hand = np.clip(self.hand, -FALCON_WORKSPACE_M, FALCON_WORKSPACE_M)
+        return np.array([*self.handle, self.deadman, *self.mode_button, 0.0])
 
 
 class _OmniHand:
