@@ -161,15 +161,15 @@ for _name, _factory, _config in (
     ("BoxTilt", "make_box_tilt", BoxTiltConfig),
 ):
     _register(_name, f"bimanual_gym.envs:{_factory}", _config().time_limit_s, MYO_SAMPLE_PERIOD_S)
-for _name, _factory in (
-    ("WhiteboardPose", "make_whiteboard_pose"),
-    ("WhiteboardWipe", "make_whiteboard_wipe"),
-    ("WhiteboardClean", "make_whiteboard_clean"),
+for _name, _factory, _subtasks in (
+    ("WhiteboardPose", "make_whiteboard_pose", ("pose",)),
+    ("WhiteboardWipe", "make_whiteboard_wipe", ("wipe",)),
+    ("WhiteboardClean", "make_whiteboard_clean", ("pose", "wipe")),
 ):
     _register(
         _name,
         f"bimanual_gym.envs:{_factory}",
-        WhiteboardConfig().time_limit_s,
+        WhiteboardConfig(subtasks=_subtasks).time_limit_s,
         HAPTIC_SAMPLE_PERIOD_S,
     )
 

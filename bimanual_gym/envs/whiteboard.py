@@ -43,7 +43,8 @@ Our readings, where 003 is silent (each is a config field):
   the users think the whiteboard is placed in the reference configuration"). **T2 success**:
   ``wiped_success_pct`` (95 %) of the pattern wiped (003: "when the whiteboard is wiped
   completely"; the last cells under the eraser's rounded corners are not worth a minute).
-  Failure: the board dropped. t_max = 150 s (003 §V).
+  Failure: the board dropped. t_max = 150 s (003 §V); ``WhiteboardClean`` gets 300 s, two of
+  003's trials (003 ran the tasks apart: T1 and T2 took 89 s and 92 s on average).
 * **Metrics** (003 §V-A, :mod:`~bimanual_gym.envs.surface_metrics`): T1's on the board's pose,
   T2's on the eraser (pose, force, torque, alignment with the board, wiped cells); the trial
   starts at the first deadman press (003 §V-A). ``WhiteboardClean`` reports both, prefixed
@@ -228,7 +229,8 @@ class WhiteboardConfig:
     """The task variant and our readings of 003 (module docstring)."""
 
     subtasks: tuple[str, ...] = ("pose",)  # "pose" (T1), "wipe" (T2), or both
-    time_limit_s: float = sm.T_MAX_S
+    # 003's t_max per trial; both tasks in one episode get two trials' time (003 ran them apart).
+    time_limit_s: float | None = None  # None: t_max × the number of subtasks
     detach_force_n: float = DETACH_FORCE_N
     pose_tolerance_m: float = 0.03
     pose_tolerance_rad: float = 0.1
@@ -236,6 +238,8 @@ class WhiteboardConfig:
     metrics: sm.SurfaceMetricsConfig = field(default_factory=sm.SurfaceMetricsConfig)
 
     def __post_init__(self) -> None:
+        if self.time_limit_s is None:
+            object.__setattr__(self, "time_limit_s", sm.T_MAX_S * len(self.subtasks))
         if not self.subtasks or any(t not in ("pose", "wipe") for t in self.subtasks):
             raise ValueError(
                 f"subtasks must be a non-empty subset of ('pose', 'wipe'): {self.subtasks}"
