@@ -487,4 +487,5 @@ def test_simulated_operator_places_then_wipes_in_clean():
     m = info["metrics"]
     print({k: round(v, 3) for k, v in m.items()})
     assert placed_at is not None and m["board_dropped"] == 0.0
-    assert m["wipe/wiped_surface_pct"] > 50.0 and m["wipe/max_force_n"] < 20.0
+    assert info["is_success"] and m["wipe/wiped_surface_pct"] >= 95.0
+    assert m["wipe/max_force_n"] < 20.0 and m["wipe/bounded_force_pct"] > 50.0

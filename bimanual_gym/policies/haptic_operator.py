@@ -67,6 +67,7 @@ from bimanual_gym.trajectory import min_jerk
 FALCON_WORKSPACE_M = 0.0508  # Novint Falcon: a 4" cube about its centre (datasheet)
 FALCON_REACH_M = 0.045  # the handle's comfortably usable half-range
 REACH_S = 3.0  # the eraser's move from a parked arm to its stand-off
+MAX_DEPTH_M = 0.08  # how far past the board surface the operator ever means the eraser
 CLUTCH_TO_M = 0.035  # where a clutching hand puts the handle, on the axes that ran out
 
 
@@ -493,7 +494,7 @@ class _OmniHand:
         if self.state == "wipe":
             rate = p.force_gain_m_per_ns * (p.target_force_n - force)
             rate = max(-p.max_press_speed_m_s, min(p.max_press_speed_m_s, rate))
-            self.depth = min(self.depth + rate * dt, 0.03)
+            self.depth = min(self.depth + rate * dt, MAX_DEPTH_M)
             if not self.plan:
                 remaining = self._remaining_ink()
                 wiped = 100.0 - 100.0 * len(remaining) / max(1, len(self.env.task.pattern_xy))
