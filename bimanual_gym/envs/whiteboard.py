@@ -291,7 +291,7 @@ class Whiteboard:
             c.subtasks, "WhiteboardClean"
         )
         self.time_limit_s = c.time_limit_s
-        self.pattern_xy, self.pattern_mask = ink_pattern()
+        self.pattern_xy, _ = ink_pattern()
         left = LEFT_Q_TARGET if c.subtasks == ("wipe",) else LEFT_Q_START
         right = right_start(c.subtasks)
         self.home_joint_positions = {"left": np.array(left), "right": np.array(right)}
@@ -350,7 +350,6 @@ class Whiteboard:
         self._board_body = model.body("board").id
         joint = model.joint("board").id
         self._board_qpos = slice(model.jnt_qposadr[joint], model.jnt_qposadr[joint] + 7)
-        self._board_dof = slice(model.jnt_dofadr[joint], model.jnt_dofadr[joint] + 6)
         self._weld = model.equality("magnets").id
         self._left_hand = model.body("left/hand").id
         self._right_hand = model.body("right/hand").id
@@ -373,7 +372,6 @@ class Whiteboard:
         )
         self._gravity = model.opt.gravity.copy()
         self._cells3 = np.column_stack([self.pattern_xy, np.zeros(len(self.pattern_xy))])
-        self._model = model
         # The start poses of the end effectors (what the Falcon holds at reset).
         for side, q in self.home_joint_positions.items():
             ids = [model.joint(f"{side}/{j}").id for j in BAXTER.joints]

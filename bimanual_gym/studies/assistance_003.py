@@ -30,6 +30,7 @@ import numpy as np
 
 import bimanual_gym
 from bimanual_gym._extras import require
+from bimanual_gym.envs.surface_metrics import EO0_RAD, EP0_M, FORCE_BOUNDS_N
 from bimanual_gym.policies.haptic_operator import (
     HapticOperator,
     HapticOperatorParams,
@@ -345,6 +346,10 @@ def _boxplots(plt, trials: Sequence[Trial], task: str, path: Path) -> Path:
         f"{'9' if task == 'WhiteboardPose' else '11'})",
         fontsize=9,
     )
+    return _save(plt, fig, path)
+
+
+def _save(plt, fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -365,7 +370,7 @@ def _t1_traces(plt, trials: Sequence[Trial], path: Path) -> Path:
         if not tr.size:
             continue
         t = tr[:, 0] - tr[0, 0]
-        e_mean = 0.5 * tr[:, 1] / 0.66 + 0.5 * tr[:, 2] / 2.34
+        e_mean = 0.5 * tr[:, 1] / EP0_M + 0.5 * tr[:, 2] / EO0_RAD
         for ax, y in zip(axes, (tr[:, 1], tr[:, 2], e_mean), strict=True):
             ax.plot(t, y, style, lw=1, label=f"assistance {c.upper()}")
     for ax, label in zip(axes, ("e_p [m]", "e_o [rad]", "normalized error"), strict=True):
@@ -374,10 +379,7 @@ def _t1_traces(plt, trials: Sequence[Trial], path: Path) -> Path:
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("T1 errors over time, subject 0 (cf. 003 Fig. 10)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def _t2_traces(plt, trials: Sequence[Trial], path: Path) -> Path:
@@ -386,15 +388,13 @@ def _t2_traces(plt, trials: Sequence[Trial], path: Path) -> Path:
         tr = _trace(trials, "WhiteboardWipe", c)
         if tr.size:
             ax.plot(tr[:, 0] - tr[0, 0], tr[:, 1], "r-", lw=0.8, label="F_z")
-        ax.axhline(-5.0, color="c", lw=1, label="−5 N (wipes)")
-        ax.axhline(-15.0, color="b", lw=1, label="−15 N (safe limit)")
+        lo, hi = FORCE_BOUNDS_N
+        ax.axhline(-lo, color="c", lw=1, label=f"−{lo:g} N (wipes)")
+        ax.axhline(-hi, color="b", lw=1, label=f"−{hi:g} N (safe limit)")
         ax.set_ylabel("F_z [N]")
         ax.set_title(f"assistance {c.upper()}", fontsize=8)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, loc="lower right")
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("T2 axial force on the eraser, subject 0 (cf. 003 Fig. 12)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
