@@ -1,9 +1,9 @@
 """Env-step cost against raw MuJoCo on the same model, measured side by side in one run.
 
-The env steps of a recorded scripted episode are timed; then, for each of those steps, the
-physics state before it and the controller settings it wrote are restored and ``mj_step`` is
-timed for the same substeps. The ratio env / raw therefore compares identical physics work on
-the same machine in the same run (the machine is noisy: ratios of medians).
+The env steps of a recorded scripted episode are timed, each paired with ``mj_step`` x substeps
+of raw MuJoCo from the same physics state with the same controller settings. The ratio env /
+raw therefore compares identical physics work on the same machine in the same run, side by
+side (the machine is noisy: ratios of medians).
 """
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ class BenchmarkResult:
     operator_period_s: float
     ratio: float  # median over repeats of (median env step / median raw step)
     ratio_range: tuple[float, float]
+    # MuJoCo's own timers over the raw steps: mean time of one mj_step [s] per stage.
+    physics_breakdown: dict[str, float]
 
     @property
     def steps_per_s(self) -> float:
@@ -53,9 +55,32 @@ class BenchmarkResult:
             ),
             ("real-time factor", f"{self.real_time_factor:.1f}x   (target >= 40x)"),
             ("raw physics real-time factor", f"{self.raw_real_time_factor:.1f}x"),
+            (
+                "one raw mj_step (MuJoCo timers)",
+                ", ".join(f"{k} {v * 1e6:.1f} us" for k, v in self.physics_breakdown.items()),
+            ),
         ]
         width = max(len(k) for k, _ in rows)
         return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+_TIMER = mujoco.mjtTimer
+# Stages of one mj_step, as MuJoCo's timers split it; "other" is the rest of the step
+# (kinematics, inertia, actuation, passive forces, integration).
+_STAGES = {
+    "collision": (_TIMER.mjTIMER_POS_COLLISION,),
+    "constraints": (_TIMER.mjTIMER_POS_MAKE, _TIMER.mjTIMER_POS_PROJECT, _TIMER.mjTIMER_CONSTRAINT),
+}
+
+
+def _physics_breakdown(data: mujoco.MjData) -> dict[str, float]:
+    steps = data.timer[_TIMER.mjTIMER_STEP].number
+    per_step = {
+        stage: sum(data.timer[t].duration for t in timers) / steps
+        for stage, timers in _STAGES.items()
+    }
+    total = data.timer[_TIMER.mjTIMER_STEP].duration / steps
+    return {"total": total, **per_step, "other": total - sum(per_step.values())}
 
 
 def _make(env_id: str) -> gym.Env:
@@ -86,47 +111,40 @@ def _record_actions(env_id: str, seed: int) -> list[np.ndarray]:
 def benchmark(env_id: str = "bimanual_gym/BoxPickPlace-v0", seed: int = 0, repeats: int = 5):
     """Time a scripted episode's steps ``repeats`` times; returns a :class:`BenchmarkResult`.
 
-    Once, untimed, the (deterministic) episode is replayed recording per step the physics state
-    before it and the controller settings it wrote into the model. Then, ``repeats`` times,
-    pass A times ``env.step`` over the episode with nothing else in the loop and pass B
-    restores each recorded state and settings and times ``mj_step`` x substeps alone: the same
-    physics work, without the framework. The reported times are the medians over all steps;
-    the ratio is the median of the per-repeat ratios, so a slow spell of the (shared, noisy)
-    machine during one pass does not decide it.
+    The env and raw MuJoCo are timed in pairs, step by step, so a slow spell of the (shared,
+    noisy) machine slows both sides of a pair: ``env.step`` is timed; then a second ``MjData``
+    of the same model is given the env's physics state from before that step with the target
+    frames and controls the step wrote, and ``mj_step`` x substeps is timed on it: the same
+    physics work, with the gains the controller just wrote into the model, without the
+    framework. The reported times are medians over all steps; the ratio is the median over
+    repeats of (median env step / median raw step).
     """
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     actions = _record_actions(env_id, seed)
     env = _make(env_id).unwrapped
     model, data = env.model, env.data
+    raw = mujoco.MjData(model)
     spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    size = mujoco.mj_stateSize(model, spec)
-    # What the controllers and tasks write into the model (the rest is in the state).
-    written = ("actuator_gear", "actuator_biasprm", "wrap_prm", "body_gravcomp", "geom_rgba")
-    env.reset(seed=seed)
-    states, settings = [], []
-    for action in actions:
-        state = np.empty(size)
-        mujoco.mj_getState(model, data, state, spec)
-        env.step(action)
-        states.append(state)
-        settings.append([getattr(model, name).copy() for name in written])
+    state = np.empty(mujoco.mj_stateSize(model, spec))
     env_times, raw_times, ratios = [], [], []
     clock = time.perf_counter
+    for timer in raw.timer:
+        timer.duration, timer.number = 0.0, 0
     for _ in range(repeats):
         env.reset(seed=seed)
-        env_pass = []
+        env_pass, raw_pass = [], []
         for action in actions:
+            mujoco.mj_getState(model, data, state, spec)
             t0 = clock()
             env.step(action)
             env_pass.append(clock() - t0)
-        raw_pass = []
-        for state, values in zip(states, settings, strict=True):
-            mujoco.mj_setState(model, data, state, spec)
-            for name, value in zip(written, values, strict=True):
-                getattr(model, name)[:] = value
+            mujoco.mj_setState(model, raw, state, spec)
+            raw.mocap_pos[:] = data.mocap_pos
+            raw.mocap_quat[:] = data.mocap_quat
+            raw.ctrl[:] = data.ctrl
             t0 = clock()
-            mujoco.mj_step(model, data, nstep=env.substeps)
+            mujoco.mj_step(model, raw, nstep=env.substeps)
             raw_pass.append(clock() - t0)
         env_times += env_pass
         raw_times += raw_pass
@@ -140,4 +158,5 @@ def benchmark(env_id: str = "bimanual_gym/BoxPickPlace-v0", seed: int = 0, repea
         operator_period_s=env.dt,
         ratio=float(np.median(ratios)),
         ratio_range=(min(ratios), max(ratios)),
+        physics_breakdown=_physics_breakdown(raw),
     )

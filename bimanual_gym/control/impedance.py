@@ -237,10 +237,13 @@ class CartesianImpedance:
         )
         self._inv_cap = 1.0 / self._cap
         self._eye = np.broadcast_to(np.eye(6), (n, 6, 6))
+        self._k = np.zeros((n, 6))
         self._identity_gears = True
         self._dofs = [_consecutive(h.dof_ids, f"{h.side} arm dofs") for h in handles]
         self._y = np.empty(6)
+        self._jv = np.empty(6)
         self._jjt = np.empty((6, 6))
+        self._arm_jac = np.empty((6, nj))
         self._joint_axes = np.eye(nj)
         self._gear = model.actuator_gear[self._imp].reshape(n, 6, 6)  # views into the model
         self._bias = model.actuator_biasprm[self._imp]
@@ -291,12 +294,20 @@ class CartesianImpedance:
         """Send one operator step's references (pose and stiffness per arm) to all arms."""
         model, config = self._model, self.config
         arm_targets = [targets[side] for side in self.sides]
-        quats = np.array([t.quat_wxyz for t in arm_targets])
-        data.mocap_pos[self._mocap] = [t.pos for t in arm_targets]
-        data.mocap_quat[self._mocap] = quats
+        gains, jac = self._k, self._jac
+        diagonal = True
+        for a, t in enumerate(arm_targets):
+            data.mocap_pos[self._mocap[a]] = t.pos
+            data.mocap_quat[self._mocap[a]] = t.quat_wxyz
+            mujoco.mju_quat2Mat(self._R[a], t.quat_wxyz)
+            mujoco.mj_jacSite(model, data, jac[a, :3], jac[a, 3:], self._sites[a])
+            if t.stiffness.ndim == 1:
+                gains[a] = t.stiffness
+            else:
+                diagonal = False
 
-        if all(t.stiffness.ndim == 1 for t in arm_targets):
-            gains = np.maximum([t.stiffness for t in arm_targets], 0.0)
+        if diagonal:
+            gains = np.maximum(gains, 0.0)
             rows = self._eye
             if not self._identity_gears:
                 self._gear[:] = rows
@@ -318,17 +329,14 @@ class CartesianImpedance:
 
         # Effective task-space mass along each e_i, in the target frame (rows: translation,
         # rotation): m_i = 1 / (e_i^T J M^-1 J^T e_i).
-        jac, jac_t = self._jac, self._jac_t
-        for a, site in enumerate(self._sites):
-            mujoco.mj_jacSite(model, data, jac[a, :3], jac[a, 3:], site)
-            mujoco.mju_quat2Mat(self._R[a], quats[a])
+        jac_t = self._jac_t
         np.matmul(self._R_tw, self._jac_blocks, out=self._jac_t_blocks)
         mujoco.mj_solveM(model, data, self._minv_jt, self._jac_t_flat)
         minv_jt = self._minv_jt_arms
-        if rows is self._eye:
-            inv_mass = np.einsum("aik,aik->ai", jac_t, minv_jt)
+        if diagonal:
+            inv_mass = (jac_t * minv_jt).sum(axis=2)
         else:
-            inv_mass = np.einsum("aik,aik->ai", rows @ jac_t, rows @ minv_jt)
+            inv_mass = ((rows @ jac_t) * (rows @ minv_jt)).sum(axis=2)
         damping = np.sqrt(gains / np.maximum(inv_mass, inv_cap))  # sqrt(k_i m_i)
         damping *= 2.0 * config.damping_ratio
         np.negative(gains.reshape(-1), out=self._bias_k)
@@ -339,7 +347,7 @@ class CartesianImpedance:
         model.wrap_prm[self._wrap_idx] = null.reshape(-1)
         k_n = config.null_stiffness
         posture = self._posture_bias
-        posture[:, 0] = k_n * np.einsum("ij,ij->i", null, self.posture)
+        posture[:, 0] = k_n * (null * self.posture).sum(axis=1)
         if posture[0, 1] != -k_n or posture[0, 2] != -config.null_damping:
             posture[:, 1] = -k_n
             posture[:, 2] = -config.null_damping
@@ -361,26 +369,30 @@ class CartesianImpedance:
         """Unit n per arm with J n = 0: the previous n projected on ker J (continuous in time).
 
         ``(I - J^T (J J^T)^-1 J) v``; where that is shorter than 0.1 |v| (v fell almost into
-        the row space of J) the arm starts afresh from the joint axes.
+        the row space of J) the arm starts afresh from the joint axes. MuJoCo's small-matrix
+        routines, not numpy's: on 6x7 matrices a call's overhead is the cost.
         """
         null = np.empty_like(self.null)
-        y, jjt = self._y, self._jjt
+        arm_jac, jjt = self._arm_jac, self._jjt
         for a, dofs in enumerate(self._dofs):
-            arm_jac = jac[a][:, dofs]
-            np.matmul(arm_jac, arm_jac.T, out=jjt)
+            arm_jac[:] = jac[a][:, dofs]
+            mujoco.mju_mulMatMatT(jjt, arm_jac, arm_jac)
             mujoco.mju_cholFactor(jjt, 1e-12)
-            n, norm = self._project(arm_jac, jjt, self.null[a], y)
+            n = null[a]
+            norm = self._project(n, self.null[a])
             for axis in self._joint_axes if norm <= 0.1 else ():
-                n, norm = self._project(arm_jac, jjt, axis, y)
+                norm = self._project(n, axis)
                 if norm > 0.1:
                     break
-            null[a] = n / norm
+            n /= norm
         return null
 
-    @staticmethod
-    def _project(
-        arm_jac: np.ndarray, jjt_chol: np.ndarray, v: np.ndarray, y: np.ndarray
-    ) -> tuple[np.ndarray, float]:
-        mujoco.mju_cholSolve(y, jjt_chol, arm_jac @ v)
-        n = v - arm_jac.T @ y
-        return n, math.sqrt(n @ n)
+    def _project(self, n: np.ndarray, v: np.ndarray) -> float:
+        """``n = v - J^T (J J^T)^-1 J v`` for the arm in ``_arm_jac`` (J J^T factored in
+        ``_jjt``); returns |n|."""
+        jv, y = self._jv, self._y
+        mujoco.mju_mulMatVec(jv, self._arm_jac, v)
+        mujoco.mju_cholSolve(y, self._jjt, jv)
+        mujoco.mju_mulMatTVec(n, self._arm_jac, y)
+        mujoco.mju_sub(n, v, n)
+        return math.sqrt(mujoco.mju_dot(n, n))

@@ -170,6 +170,8 @@ class MyoArmbands:
                 ],
                 dtype=float,
             )
+        if state is self._decoded[0]:  # the states of the last decode: their row is at hand
+            return np.array(self._decoded[1])
         return np.array([v for side in SIDES for v in operator_state_row(state[side])])
 
     def feedback(self, env: object) -> np.ndarray:
@@ -213,6 +215,7 @@ class MyoArmbands:
         self._held = held.tolist()
         for relay in self._relays.values():
             relay.reset()
+        self._decoded: tuple[object, list[float]] = (None, [])
 
     def sanitize(self, action: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
         """Replace dropouts by held values (see the module docstring); returns (clean, faults)."""
@@ -249,7 +252,7 @@ class MyoArmbands:
         """One operator sample → (state per arm, names of the channels that were dropouts)."""
         values, faults = self._sanitized_floats(action)
         anthropometry = self.config.anthropometry
-        states = {}
+        states, row = {}, []
         for side, (imu, upper_emg, forearm_emg) in self._side_slices.items():
             calibration = self._calibration[side]
             quats = values[imu]
@@ -263,12 +266,16 @@ class MyoArmbands:
             pos, quat_wxyz = hand_pose_floats(self._shoulder_xyz[side], quats, anthropometry)
             gestures = calibration.gestures
             forearm = values[forearm_emg]
+            s_a = stiffness_index(values[upper_emg], calibration.a_max)
+            gesture = self._relays[side].update(
+                forearm[gestures.extend_channel], forearm[gestures.close_channel]
+            )
             states[side] = OperatorState(
                 hand_pos=np.array(pos),
                 hand_quat_wxyz=np.array(quat_wxyz),
-                stiffness_index=stiffness_index(values[upper_emg], calibration.a_max),
-                gesture=self._relays[side].update(
-                    forearm[gestures.extend_channel], forearm[gestures.close_channel]
-                ),
+                stiffness_index=s_a,
+                gesture=gesture,
             )
+            row += (*pos, *quat_wxyz, s_a, float(gesture))  # operator_state_row's order
+        self._decoded = (states, row)
         return states, faults
