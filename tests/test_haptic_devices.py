@@ -150,6 +150,16 @@ def test_rpy_conversion_hand_computed_and_round_trip() -> None:
     for _ in range(50):
         rpy = rng.uniform([-math.pi, -1.5, -math.pi], [math.pi, 1.5, math.pi])
         np.testing.assert_allclose(quat_wxyz_to_rpy(rpy_to_quat_wxyz(rpy)), rpy, atol=1e-12)
+    # The written-out product against the matrices of the definition, w >= 0 as mat_to_quat.
+    from bimanual_gym.geometry import mat_to_quat, rot_x, rot_y, rot_z
+
+    for _ in range(50):
+        roll, pitch, yaw = rng.uniform(-2 * math.pi, 2 * math.pi, 3)
+        q = rpy_to_quat_wxyz(np.array([roll, pitch, yaw]))
+        assert q[0] >= 0.0
+        np.testing.assert_allclose(
+            q, mat_to_quat(rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)), atol=1e-12
+        )
     # Gimbal lock: the rotation is kept, roll set to 0.
     q = rpy_to_quat_wxyz(np.array([0.4, math.pi / 2, 0.1]))
     rpy = quat_wxyz_to_rpy(q)
@@ -470,3 +480,11 @@ def test_falcon_sdk_frame_maps_to_cs0_axes_by_a_rotation():
     np.testing.assert_array_equal(falcon_sdk_to_cs0([0.0, 0.01, 0.0]), [0.0, 0.0, 0.01])
     M = np.column_stack([falcon_sdk_to_cs0(e) for e in np.eye(3)])
     assert np.linalg.det(M) == pytest.approx(1.0)
+
+
+def test_device_channel_bounds_are_finite() -> None:
+    """The dropout rule reads ±inf as out of range only because every bound is finite."""
+    from bimanual_gym.interface.haptic_devices import falcon_layout, omni_layout
+
+    for layout in (falcon_layout(), omni_layout()):
+        assert np.isfinite(layout.low).all() and np.isfinite(layout.high).all()

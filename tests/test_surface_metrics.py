@@ -245,6 +245,19 @@ def test_bounded_alignment_hand_computed() -> None:
     assert bounded_alignment_pct(t, board, side) == 0.0
 
 
+def test_alignment_of_two_rotated_frames_is_the_dot_of_their_z_axes() -> None:
+    from bimanual_gym.geometry import quat_to_mat
+
+    rng = np.random.default_rng(3)
+    board, tool = rng.normal(size=(2, 20, 4))
+    board /= np.linalg.norm(board, axis=1, keepdims=True)
+    tool /= np.linalg.norm(tool, axis=1, keepdims=True)
+    expected = [
+        quat_to_mat(b)[:, 2] @ quat_to_mat(e)[:, 2] for b, e in zip(board, tool, strict=True)
+    ]
+    np.testing.assert_allclose(alignment(board, tool), expected, atol=1e-12)
+
+
 # --- Trial window, keys, validation ------------------------------------------------------------
 
 

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from bimanual_gym.geometry import quat_conj, quat_mul, quat_to_mat, quat_to_rotvec
+from bimanual_gym.geometry import quat_conj, quat_mul, quat_to_rotvec
 from bimanual_gym.interface.haptic_devices import rpy_to_quat_wxyz
 
 # 003 §V: "the maximum time to carry out any task trial was set to t_max = 150 s".
@@ -244,7 +244,13 @@ def alignment(board_quat_wxyz: np.ndarray, tool_quat_wxyz: np.ndarray) -> np.nda
 
 
 def _alignment(board_quat_wxyz: np.ndarray, tool_quat_wxyz: np.ndarray) -> float:
-    return float(quat_to_mat(board_quat_wxyz)[:, 2] @ quat_to_mat(tool_quat_wxyz)[:, 2])
+    """z_board · z_tool, each z the third column of its quaternion's rotation matrix."""
+    (bw, bx, by, bz), (tw, tx, ty, tz) = (
+        [float(v) for v in q] for q in (board_quat_wxyz, tool_quat_wxyz)
+    )
+    b = (2.0 * (bx * bz + bw * by), 2.0 * (by * bz - bw * bx), 1.0 - 2.0 * (bx * bx + by * by))
+    t = (2.0 * (tx * tz + tw * ty), 2.0 * (ty * tz - tw * tx), 1.0 - 2.0 * (tx * tx + ty * ty))
+    return b[0] * t[0] + b[1] * t[1] + b[2] * t[2]
 
 
 def _interval_time_within(
@@ -564,9 +570,9 @@ class SurfaceMetrics:
         if not in_contact:
             return
         self._contact_n += 1
-        self._force_sum += float(np.linalg.norm(force))
+        self._force_sum += math.hypot(*force.tolist())
         if torque_nm is not None:
-            self._torque_sum += float(np.linalg.norm(np.asarray(torque_nm, dtype=float)))
+            self._torque_sum += math.hypot(*np.asarray(torque_nm, dtype=float).tolist())
         self._max_force = max(self._max_force, abs(float(force[2])))
 
     def metrics(self) -> dict[str, float]:

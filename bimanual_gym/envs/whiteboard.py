@@ -258,6 +258,7 @@ class _Episode:
     success: bool = False
     started: dict[str, bool] = field(default_factory=lambda: {"pose": False, "wipe": False})
     wiped_cells: np.ndarray | None = None
+    wiped_pct: float = 0.0  # of wiped_cells, updated with it
     last_wiped_pct: float = 0.0
 
 
@@ -496,8 +497,7 @@ class Whiteboard:
         return self.pattern_xy if cells is None else self.pattern_xy[~cells]
 
     def wiped_pct(self) -> float:
-        cells = self._episode.wiped_cells
-        return 0.0 if cells is None or not cells.size else 100.0 * float(cells.mean())
+        return self._episode.wiped_pct
 
     def evaluate(
         self, model: mujoco.MjModel, data: mujoco.MjData, operator: dict | None = None
@@ -511,6 +511,7 @@ class Whiteboard:
         newly = self._wipe(data, r) & ~ep.wiped_cells
         if newly.any():
             ep.wiped_cells |= newly
+            ep.wiped_pct = 100.0 * float(ep.wiped_cells.mean())
             rgba = model.geom_rgba[self._ink_geoms[newly]]
             rgba[:, 3] = 0.0
             model.geom_rgba[self._ink_geoms[newly]] = rgba

@@ -77,7 +77,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual_gym.channels import ChannelGroup, ChannelLayout, scalar, vec3
-from bimanual_gym.geometry import mat_to_quat, quat_to_mat, rot_x, rot_y, rot_z
+from bimanual_gym.geometry import quat_to_mat
 from bimanual_gym.interface.emg import butterworth2
 from bimanual_gym.robots.baxter import BAXTER_JOINTS, BAXTER_NEUTRAL_Q_RAD
 
@@ -149,13 +149,26 @@ def omni_layout() -> ChannelLayout:
 
 
 def rpy_to_quat_wxyz(rpy_rad: np.ndarray) -> np.ndarray:
-    """Unit quaternion (wxyz) of Z-Y-X Euler angles o = [φ, θ, ψ] = [roll, pitch, yaw] [rad].
+    """Unit quaternion (wxyz, w >= 0) of Z-Y-X Euler angles o = [φ, θ, ψ] = [roll, pitch, yaw]
+    [rad].
 
     R = R_z(ψ) R_y(θ) R_x(φ) (003 §III-A's Z-Y-X convention, ROS's roll-pitch-yaw). 003 §V writes
-    the T1 target o_d = [φ_d θ_d ψ_d]; we read φ, θ, ψ as roll, pitch, yaw.
+    the T1 target o_d = [φ_d θ_d ψ_d]; we read φ, θ, ψ as roll, pitch, yaw. The product
+    q_z(ψ) ⊗ q_y(θ) ⊗ q_x(φ) written out (it runs every step).
     """
-    roll, pitch, yaw = (float(a) for a in rpy_rad)
-    return mat_to_quat(rot_z(yaw) @ rot_y(pitch) @ rot_x(roll))
+    roll, pitch, yaw = (0.5 * float(a) for a in rpy_rad)
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    q = np.array(
+        [
+            cy * cp * cr + sy * sp * sr,
+            cy * cp * sr - sy * sp * cr,
+            cy * sp * cr + sy * cp * sr,
+            sy * cp * cr - cy * sp * sr,
+        ]
+    )
+    return q if q[0] >= 0.0 else -q
 
 
 def quat_wxyz_to_rpy(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -222,7 +235,7 @@ def attractive_force(
 
 def saturate(force: np.ndarray, max_norm: float) -> np.ndarray:
     """``force`` scaled down, direction kept, so that its norm is at most ``max_norm``."""
-    norm = float(np.linalg.norm(force))
+    norm = math.hypot(*force)
     return force * (max_norm / norm) if norm > max_norm else force
 
 
@@ -734,8 +747,7 @@ def _hold_dropouts(
     a = np.array(channels, dtype=np.float64)
     if a.shape != (layout.size,):
         raise ValueError(f"{device} channels must have shape ({layout.size},), got {a.shape}")
-    with np.errstate(invalid="ignore"):
-        ok = (a >= layout.low) & (a <= layout.high)  # False for NaN
+    ok = (a >= layout.low) & (a <= layout.high)  # False for NaN (every bound is finite)
     if ok.all():
         return a, (), a
     if whole is not None and not ok[whole].all():
