@@ -65,6 +65,21 @@ def test_replay_is_bit_exact(tmp_path):
         np.testing.assert_array_equal(recorded[key], replayed[key])
 
 
+def test_an_unseeded_reset_is_recorded_with_a_seed_and_replays_bit_exact(tmp_path):
+    env = SessionRecorder(gym.make(ENV_ID), tmp_path)
+    for seed in (0, None, None):  # the box's start pose is random (seeded generator)
+        env.reset(seed=seed)
+        for _ in range(5):
+            env.step(env.unwrapped.home_action())
+    env.close()
+    seeds = [load_episode(p).meta["seed"] for p in episode_paths(tmp_path)]
+    assert seeds[0] == 0 and all(isinstance(s, int) for s in seeds) and len(set(seeds)) == 3
+    for k in (1, 2):
+        recorded, replayed = replay(tmp_path, k)
+        for key in ("qpos", "qvel", "observation"):
+            np.testing.assert_array_equal(recorded[key], replayed[key])
+
+
 def test_replay_rebuilds_the_wrapper_stack(tmp_path):
     _record(tmp_path, episodes=1, steps=40, wrap=SynergisticSingleArm)
     session = load_session(tmp_path)

@@ -19,6 +19,8 @@ An episode file holds, per step (T steps; index 0 is the state after ``reset``):
     sensor_faults     (T, n_action)  True where a channel was a dropout
     frames            (T+1, H, W, 3) uint8, only when a camera is recorded
     meta              JSON: seed, success, failure, metrics, reward terms' names, ended_by
+                      (an unseeded ``reset()`` is given a seed drawn from the env's random
+                      stream, so every episode replays bit for bit)
 
 Losing the episode in progress is the most an interrupt or a crash can cost: finished episodes
 are complete files (written to a temporary name, then renamed), and a recorder opened on an
@@ -162,6 +164,11 @@ class SessionRecorder(gym.Wrapper):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if self._episode is not None and self._episode["action"]:
             self._save(ended_by="reset")
+        if seed is None:
+            # An unseeded reset would continue the env's random stream (or start one from
+            # entropy), which a replay cannot reproduce: draw the episode's seed from that
+            # stream instead, so it is recorded and the episode replays bit for bit.
+            seed = int(self.env.unwrapped.np_random.integers(2**31 - 1))
         obs, info = self.env.reset(seed=seed, options=options)
         self._seed = seed
         self._episode = {
