@@ -9,6 +9,8 @@ bimanual-gym inspect sessions/pick                            what a session hol
 from __future__ import annotations
 
 import argparse
+import json
+import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,7 +43,7 @@ def _check_env_id(env_id: str) -> None:
         raise CliError(f"unknown env {env_id!r}; available: {', '.join(bimanual_gym.env_ids())}")
 
 
-def _open_source(spec: str):
+def _open_source(spec: str, args: argparse.Namespace | None = None):
     """A channel source from ``--source``: a CSV / NPZ recording, ``lsl`` or ``gamepad``."""
     from bimanual_gym import inputs
 
@@ -49,7 +51,11 @@ def _open_source(spec: str):
     if kind in ("csv", "npz"):
         if not arg:
             raise CliError(f"--source {kind}: needs a file, e.g. {kind}:session.{kind}")
-        return inputs.RecordingSource(arg)
+        return inputs.RecordingSource(
+            arg,
+            max_age_s=getattr(args, "max_age", inputs.recording.DEFAULT_MAX_AGE_S),
+            raw_emg=getattr(args, "raw_emg", False),
+        )
     if kind == "lsl":
         return inputs.LslSource(inputs.myo_streams(emg=arg or "raw"))
     if kind == "gamepad":
@@ -85,7 +91,32 @@ def _collect_from_source(args: argparse.Namespace, env, source) -> int:
     return 0
 
 
+def _env_kwargs(path: Path | None) -> dict:
+    """``--env-kwargs``: gym.make keyword arguments from a JSON file (see
+    :func:`bimanual_gym.demos.serialize.save_env_kwargs`)."""
+    if path is None:
+        return {}
+    from bimanual_gym.demos.serialize import load_env_kwargs
+
+    try:
+        return load_env_kwargs(path)
+    except json.JSONDecodeError as exc:
+        raise CliError(f"--env-kwargs {path}: not JSON ({exc})") from None
+
+
 def cmd_collect(args: argparse.Namespace) -> int:
+    """Record into ``args.out``; a folder this run created is removed again when the run fails
+    before it saved an episode (a wrong source, a missing device)."""
+    created = not args.out.exists()
+    try:
+        return _collect(args)
+    except BaseException:
+        if created and args.out.is_dir() and not any(args.out.glob("episode_*.npz")):
+            shutil.rmtree(args.out)
+        raise
+
+
+def _collect(args: argparse.Namespace) -> int:
     from bimanual_gym.demos.recording import SessionRecorder
     from bimanual_gym.demos.scripted import (
         STRATEGIES,
@@ -103,9 +134,9 @@ def cmd_collect(args: argparse.Namespace) -> int:
     if kind != STRATEGIES[default_strategy(args.env)].interface:
         valid = [n for n, s in STRATEGIES.items() if s.interface != kind]
         raise CliError(f"strategy {args.strategy!r} does not apply to {args.env}; use {valid}")
-    source = None if args.source == "scripted" else _open_source(args.source)
+    source = None if args.source == "scripted" else _open_source(args.source, args)
     env = SessionRecorder(
-        make_env(args.env, None, args.strategy),
+        make_env(args.env, None, args.strategy, **_env_kwargs(args.env_kwargs)),
         args.out,
         camera=args.camera,
         width=args.width,
@@ -218,6 +249,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from bimanual_gym.inputs.recording import DEFAULT_MAX_AGE_S
+
     parser = argparse.ArgumentParser(
         prog="bimanual-gym",
         description=__doc__,
@@ -255,6 +288,26 @@ def build_parser() -> argparse.ArgumentParser:
         help="with a live --source: length of each episode (default: until the "
         "source ends or the episode does)",
     )
+    p.add_argument(
+        "--env-kwargs",
+        type=Path,
+        default=None,
+        help="JSON file of gym.make keyword arguments, e.g. the subject's calibration "
+        "(operator=MyoConfig, written by bimanual_gym.demos.serialize.save_env_kwargs)",
+    )
+    p.add_argument(
+        "--raw-emg",
+        action="store_true",
+        help="csv/npz source: the EMG columns are raw Myo samples (int8, 200 Hz), run through "
+        "the EMG front end",
+    )
+    p.add_argument(
+        "--max-age",
+        type=float,
+        default=DEFAULT_MAX_AGE_S,
+        help="csv/npz source: a channel's sample older than this [s] is missing (default "
+        f"{DEFAULT_MAX_AGE_S}; 0 passes every missing cell on as a dropout)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the first new episode")
     p.add_argument("--camera", default=None, help="record this camera's frames (e.g. overview)")
     p.add_argument("--width", type=int, default=128)
@@ -285,9 +338,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--dtype",
         choices=("float64", "float32"),
-        default="float64",
-        help="float features: float64 (default) keeps the channels exactly, so a "
-        "replay from the dataset is bit-exact; float32 is LeRobot's convention",
+        default="float32",
+        help="float features: float32 (default, LeRobot's convention; the exact float64 "
+        "operator channels are kept beside, so a replay from the dataset is still bit-exact) "
+        "or float64 (every float feature lossless in the parquet files)",
     )
     p.set_defaults(func=cmd_export)
 
@@ -302,13 +356,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from bimanual_gym.inputs.teleop import DeviceNotFoundError
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "episodes", 1) < 1:
         parser.error("--episodes must be >= 1")
     try:
         return args.func(args)
-    except (CliError, ValueError, OSError, ImportError, KeyError) as exc:
+    except (CliError, ValueError, OSError, ImportError, KeyError, DeviceNotFoundError) as exc:
         message = exc.args[0] if exc.args else str(exc)
         print(f"bimanual-gym: error: {message}", file=sys.stderr)
         return 1

@@ -175,12 +175,89 @@ def test_driving_from_an_exported_session_reproduces_it(env, tmp_path):
 def test_a_recording_with_a_dropout_drives_the_env_through_its_fault_handling(env, tmp_path):
     u = env.unwrapped
     home = u.home_action()
-    values = np.tile(home, (10, 1))
-    values[4:7, u.action_names.index("right/hand_imu/w")] = np.nan
-    rec = ChannelRecording(np.arange(10) * DT, values, u.action_names)
+    values = np.tile(home, (40, 1))
+    values[4:7, u.action_names.index("right/hand_imu/w")] = np.nan  # 3 steps, 60 ms
+    values[10:30, u.action_names.index("left/forearm_emg/3")] = np.nan  # 20 steps, 0.4 s
+    rec = ChannelRecording(np.arange(40) * DT, values, u.action_names)
+    # max_age_s = 0: every missing cell is the env's dropout (a quaternion as a whole).
+    result = drive(env, RecordingSource(rec, max_age_s=0.0), seed=0)
+    assert result.steps == 40
+    assert result.sensor_faults == {
+        **{f"right/hand_imu/{a}": 3 for a in "wxyz"},
+        "left/forearm_emg/3": 20,
+    }
+    # Default (0.25 s): a sample is held while at most 0.25 s old, then the channel is missing:
+    # steps 10..21 hold step 9's sample (ages 20..240 ms), steps 22..29 are 8 dropouts.
     result = drive(env, RecordingSource(rec), seed=0)
-    assert result.steps == 10
-    assert result.sensor_faults == {f"right/hand_imu/{a}": 3 for a in "wxyz"}
+    assert result.sensor_faults == {"left/forearm_emg/3": 8}
+
+
+def test_streams_at_different_rates_in_one_table_are_held_per_channel(env):
+    """IMU rows at 50 Hz and EMG rows at 200 Hz, each row holding only what arrived then."""
+    u = env.unwrapped
+    names = u.action_names
+    home = u.home_action()
+    emg = np.array([n.rpartition("/")[0].endswith("_emg") for n in names])
+    t_imu, t_emg = np.arange(25) * 0.02 + 0.003, np.arange(100) * 0.005  # 0.5 s of each
+    time_s = np.concatenate([t_imu, t_emg])
+    values = np.full((time_s.size, len(names)), np.nan)
+    values[: t_imu.size, ~emg] = home[~emg]
+    values[t_imu.size :, emg] = 0.1 + 0.001 * np.arange(t_emg.size)[:, None]
+    order = np.argsort(time_s)
+    source = RecordingSource(ChannelRecording(time_s[order], values[order], names))
+    source.reset(env)
+    actions = np.array(list(source))
+    assert len(actions) == 25 and not np.isnan(actions[1:]).any()
+    # Step k (at 0.02 k) takes the newest EMG sample at or before it, sample 4 k.
+    np.testing.assert_allclose(actions[1:, emg][:, 0], 0.1 + 0.004 * np.arange(1, 25))
+    # Step 0 is before the first IMU sample (3 ms later): missing, a dropout for the env.
+    assert np.isnan(actions[0, ~emg]).all() and not np.isnan(actions[0, emg]).any()
+
+
+def test_unix_epoch_timestamps_keep_every_step(env):
+    n = 468
+    time_s = 1.7e9 + np.arange(n) * DT  # rounded to the ~0.2 µs ulp of epoch seconds
+    source = RecordingSource(
+        ChannelRecording(
+            time_s, np.tile(env.unwrapped.home_action(), (n, 1)), env.unwrapped.action_names
+        )
+    )
+    assert len(source) == n and not np.isnan(np.array(list(source))).any()
+
+
+def test_a_partly_missing_quaternion_is_missing_as_a_whole():
+    rec = ChannelRecording(
+        np.array([0.0, 0.02]),
+        np.array([[1.0, 0.0, 0.0, 0.0, 0.5], [np.nan, 0.6, 0.0, 0.8, 0.7]]),
+        ("hand/w", "hand/x", "hand/y", "hand/z", "emg/0"),
+    )
+    held, missing = (RecordingSource(rec, max_age_s=a, period_s=DT) for a in (1.0, 0.0))
+    np.testing.assert_array_equal(list(held)[1], [1.0, 0.0, 0.0, 0.0, 0.7])
+    np.testing.assert_array_equal(list(missing)[1][:4], [np.nan] * 4)
+
+
+def test_raw_emg_recordings_go_through_the_front_end(env):
+    from bimanual_gym.interface.emg import envelope, synthesize_raw_emg
+
+    u = env.unwrapped
+    names = u.action_names
+    emg = [i for i, n in enumerate(names) if n.rpartition("/")[0].endswith("_emg")]
+    n = 400  # 2 s at 200 Hz, IMU repeated on every row
+    rng = np.random.default_rng(0)
+    raw = synthesize_raw_emg(np.full((n, len(emg)), 0.4), rng=rng)
+    values = np.tile(u.home_action(), (n, 1))
+    values[:, emg] = raw
+    rec = ChannelRecording(np.arange(n) / 200.0, values, names)
+    with pytest.raises(ValueError, match="raw_emg=True"):
+        RecordingSource(rec)
+    source = RecordingSource(rec, raw_emg=True)
+    source.reset(env)
+    actions = np.array(list(source))
+    # Each armband through its own front end: the envelope of its 8 columns, decimated.
+    first = emg[:8]
+    expected = envelope(raw[:, :8])[::4]
+    np.testing.assert_allclose(actions[:, first], expected[: len(actions)], atol=1e-12)
+    assert 0.3 < actions[-1, emg].mean() < 0.5  # settles near the activation
 
 
 # -- gamepad and SpaceMouse mappings (pure, no device) ----------------------------------------

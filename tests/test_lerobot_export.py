@@ -162,6 +162,12 @@ def test_export_with_camera(camera_session, camera_export):
     assert ds[0][VIDEO_KEY].shape == (3, HEIGHT, WIDTH)
     assert [e.meta["seed"] for e in episodes] == [0, 1]
 
+    # float32 parquet, the exact float64 actions beside it: the dataset replays bit for bit
+    for i, episode in enumerate(episodes):
+        np.testing.assert_array_equal(lx.exact_actions(camera_export, i), episode["action"])
+        recorded, replayed = lx.replay_dataset_episode(camera_export, i)
+        np.testing.assert_array_equal(replayed, recorded)
+
     for i, episode in enumerate(episodes):
         video = lx.episode_video(ds, i, VIDEO_KEY)
         assert video.shape == (episode.steps, HEIGHT, WIDTH, 3) and video.dtype == np.uint8
@@ -205,6 +211,12 @@ def test_export_without_camera_float64(plain_session, plain_export):
     for i in range(len(lx.export_metadata(plain_export)["episodes"])):
         recorded, replayed = lx.replay_dataset_episode(plain_export, i)
         np.testing.assert_array_equal(replayed, recorded)
+
+
+def test_camera_names_become_feature_keys_lerobot_accepts():
+    # MuJoCo names cameras of attached bodies with "/", LeRobot refuses "/" in feature names.
+    assert lx._camera_key({"name": "right/hand_camera"}) == "observation.images.right_hand_camera"
+    assert lx._camera_key({"name": CAMERA}) == VIDEO_KEY
 
 
 def test_task_and_robot_fallbacks():

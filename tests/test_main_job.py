@@ -30,5 +30,5 @@ def test_cli_export_and_existing_output(tmp_path, capsys):
     assert "overwrite" in capsys.readouterr().err
     assert main(["export", str(session), "--root", str(root), "--overwrite"]) == 0
     capsys.readouterr()
-    assert main(["replay", str(root)]) == 0  # from the dataset alone, float64 by default
+    assert main(["replay", str(root)]) == 0  # from the dataset alone (float32 + exact actions)
     assert "bit-exact" in capsys.readouterr().out

@@ -177,3 +177,30 @@ def test_cli_collect_from_a_channel_recording(tmp_path, capsys):
     assert main(["collect", "--source", "telepathy", "--out", str(tmp_path / "x")]) == 1
     assert "unknown source" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()  # nothing created for a bad argument
+
+
+def test_cli_collect_takes_the_subject_calibration_and_cleans_up_a_failed_run(tmp_path, capsys):
+    from bimanual_gym.demos.serialize import save_env_kwargs
+    from bimanual_gym.inputs import episode_channels, write_channels
+    from bimanual_gym.interface.myo_armbands import ArmCalibration, MyoConfig
+
+    scripted = tmp_path / "scripted"
+    _record(scripted, episodes=1, steps=10)
+    csv = tmp_path / "take.csv"
+    write_channels(csv, episode_channels(scripted, 0))
+    subject = MyoConfig(left=ArmCalibration(a_max=1.25), right=ArmCalibration(a_max=2.5))
+    kwargs = save_env_kwargs(tmp_path / "subject.json", operator=subject)
+    out = tmp_path / "subject_session"
+    argv = ["collect", "--source", f"csv:{csv}", "--env-kwargs", str(kwargs), "--out", str(out)]
+    assert main([*argv, "--episodes", "1"]) == 0
+    operator = load_session(out)["env"]["kwargs"]["operator"]
+    assert operator["left"]["a_max"] == 1.25 and operator["right"]["a_max"] == 2.5
+    recorded, replayed = replay(out, 0)  # the calibrated env is rebuilt from the session
+    np.testing.assert_array_equal(recorded["observation"], replayed["observation"])
+    capsys.readouterr()
+    # A source that cannot be opened: one line, and no half-made session folder left behind.
+    failed = tmp_path / "no_pad"
+    assert main(["collect", "--source", "gamepad:7", "--out", str(failed)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("bimanual-gym: error:") and "\n" not in err
+    assert not failed.exists()

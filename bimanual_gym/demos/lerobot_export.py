@@ -29,7 +29,13 @@ everything LeRobot has no place for, in ``meta/bimanual_gym.json`` (see below).
 Floating-point features are float32 by default (LeRobot's convention, and what
 ``LeRobotDataset.__getitem__`` returns whatever is stored: it rebuilds tensors with
 ``torch.tensor``). ``float_dtype="float64"`` stores the session's float64 values losslessly in
-the parquet files; read them back exactly with :func:`episode_arrays`.
+the parquet files; read them back exactly with :func:`episode_arrays`. A float32 export keeps
+the exact float64 operator channels beside LeRobot's files, in ``meta/bimanual_gym_actions.npz``
+(one array per episode, ``episode_000000``, ...), so that a replay from the dataset alone
+(:func:`replay_dataset_episode`) is bit for bit either way; LeRobot's tools ignore the file.
+
+Camera names become feature keys with ``/`` replaced by ``_`` (LeRobot refuses ``/`` in
+feature names): MuJoCo's ``right/hand_camera`` is ``observation.images.right_hand_camera``.
 
 ``meta/bimanual_gym.json`` (lerobot 0.4.4 has no public way to add fields to its episode
 metadata) holds the source session's ``session.json``, the frame pairing, and per episode: the
@@ -75,6 +81,7 @@ from bimanual_gym.demos.recording import (
 
 EXTRA = "lerobot"
 METADATA_FILE = "meta/bimanual_gym.json"
+ACTIONS_FILE = "meta/bimanual_gym_actions.npz"  # exact float64 actions of a float32 export
 VIDEO_BACKEND = "pyav"
 
 # One sentence per task, for LeRobot's task strings (language-conditioned policies read them).
@@ -227,7 +234,7 @@ def dataset_features(
 
 
 def _camera_key(camera: dict[str, Any]) -> str:
-    return f"observation.images.{camera['name']}"
+    return f"observation.images.{camera['name'].replace('/', '_')}"
 
 
 def _frames_of(episode: Episode, features: dict[str, dict[str, Any]]) -> dict[str, np.ndarray]:
@@ -386,6 +393,14 @@ def export_session(
             "episodes": episodes_meta,
         }
         (build / METADATA_FILE).write_text(json.dumps(metadata, indent=1))
+        if float_dtype != "float64":
+            np.savez_compressed(
+                build / ACTIONS_FILE,
+                **{
+                    _episode_key(i): load_episode(path)["action"]
+                    for i, path in enumerate(paths)
+                },
+            )
         if root.exists():
             os.replace(root, staging / "replaced")
         os.replace(build, root)
@@ -454,6 +469,21 @@ def _progress_bar(total: int, enabled: bool, description: str):
     except ImportError:
         return _NoBar()
     return tqdm(total=total, desc=description, unit="frame")
+
+
+def _episode_key(index: int) -> str:
+    return f"episode_{index:06d}"
+
+
+def exact_actions(root: str | os.PathLike, episode_index: int) -> np.ndarray | None:
+    """The float64 operator channels of an episode of a float32 export (``ACTIONS_FILE``);
+    None when the dataset has no such file (a float64 export, or one edited by other tools)."""
+    path = Path(root) / ACTIONS_FILE
+    if not path.exists():
+        return None
+    with np.load(path) as actions:
+        key = _episode_key(episode_index)
+        return actions[key] if key in actions.files else None
 
 
 def export_metadata(root: str | os.PathLike) -> dict[str, Any]:
@@ -534,9 +564,11 @@ def replay_dataset_episode(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Re-run one exported episode from the dataset alone (its actions, seed and env spec).
 
-    Returns (stored qpos, replayed qpos), both (T + 1, nq): the rows before every action and the
-    state after the last. Equal bit for bit when the export was float64 (float32 rounds the
-    operator channels, so the replay then only stays close).
+    Returns (stored qpos, replayed qpos), both (T + 1, nq): the rows before every action (the
+    replayed ones rounded to the dataset's float precision, as the stored ones were) and the
+    state after the last. Equal bit for bit: the actions are the float64 ones (the parquet's of
+    a float64 export, :data:`ACTIONS_FILE` of a float32 one); without either (a float32 dataset
+    edited by other tools) the float32 channels are rounded and the replay only stays close.
     """
     from bimanual_gym.demos.recording import make_from_spec_dict
 
@@ -547,9 +579,16 @@ def replay_dataset_episode(
     env = make_from_spec_dict(metadata["session"]["env"])
     env.reset(seed=meta["seed"])
     replayed = [env.unwrapped.data.qpos.copy()]
-    for action in stored["action"].astype(np.float64):
+    actions = exact_actions(root, episode_index)
+    if actions is None:
+        actions = stored["action"].astype(np.float64)
+    for action in actions:
         env.step(action)
         replayed.append(env.unwrapped.data.qpos.copy())
     env.close()
-    recorded = np.vstack([stored["observation.qpos"], np.asarray(meta["final_qpos"])[None]])
-    return recorded, np.asarray(replayed)
+    qpos = stored["observation.qpos"]
+    recorded = np.vstack([qpos, np.asarray(meta["final_qpos"])[None]])
+    replayed = np.asarray(replayed)
+    # The stored rows at the dataset's precision (float32 rounds them), the final one in full.
+    replayed[:-1] = replayed[:-1].astype(qpos.dtype)
+    return recorded, replayed

@@ -119,8 +119,9 @@ def make_env(
         raise ValueError(f"strategy {strategy_name!r} does not apply to {env_id}")
     if chosen.interface == "haptic":
         return chosen.wrap(gym.make(env_id, **make_kwargs))
-    operator = ScriptedOperator(params, seed=0)
-    env = gym.make(env_id, operator=operator.myo_config(), **make_kwargs)
+    # The interface calibrated for the simulated subject, unless the caller brings one.
+    make_kwargs.setdefault("operator", ScriptedOperator(params, seed=0).myo_config())
+    env = gym.make(env_id, **make_kwargs)
     return chosen.wrap(env)
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -66,3 +68,19 @@ def dumps(value: Any) -> str:
 
 def loads(text: str) -> Any:
     return from_jsonable(json.loads(text))
+
+
+def save_env_kwargs(path: str | os.PathLike, **kwargs: Any) -> Path:
+    """Write gym.make keyword arguments (e.g. ``operator=MyoConfig(...)``, a subject's
+    calibration) as JSON, for ``bimanual-gym collect --env-kwargs``; returns the path."""
+    path = Path(path)
+    path.write_text(json.dumps(to_jsonable(kwargs), indent=1, sort_keys=True))
+    return path
+
+
+def load_env_kwargs(path: str | os.PathLike) -> dict[str, Any]:
+    """The keyword arguments :func:`save_env_kwargs` wrote."""
+    kwargs = loads(Path(path).read_text())
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"{path}: needs a JSON object of gym.make keyword arguments")
+    return kwargs

@@ -9,11 +9,29 @@ Formats (``time`` in seconds, strictly increasing; one column or array per chann
   ``time`` (T,), ``action`` (T, n) and ``names`` (n,) strings (what :func:`write_channels`
   writes), or ``time`` (T,) plus one (T,) array per channel name (keys are the names).
 
-Resampling to the operator rate is a zero-order hold: the action of operator step k is the last
-recorded sample at or before ``time[0] + k·dt`` (1 ns tolerance), so step 0 is the first sample,
-a recording faster than the operator rate is decimated and a slower one is held. NaN cells stay
-NaN: they are dropouts the env holds over (``info["sensor_faults"]``), as a live sensor's would
-be.
+Resampling to the operator rate is a zero-order hold per sample group, so streams recorded at
+different rates can share one table (each row holds what arrived at its time, the other cells
+empty / NaN): the value of a channel at operator step k, instant ``time[0] + k·dt`` (tolerance:
+1 ns, or a few ulps of the timestamps for Unix-epoch times), is its newest sample at or before
+that instant, if that sample is at most ``max_age_s`` old (default 0.25 s, as
+:class:`~bimanual_gym.inputs.lsl.LslSource`); older, or before a channel's first sample, it is
+NaN — a dropout the env holds over and reports (``info["sensor_faults"]``), as a live sensor's
+would be. A recording faster than the operator rate is decimated, a slower one held. A sample
+group is one channel, except channels named ``<prefix>/w``, ``/x``, ``/y``, ``/z`` (a
+quaternion, a 3-vector), which are one group: a row has a sample of the group only when all its
+channels have values. A NaN cell is a missing sample either way; ``max_age_s=0`` passes every
+missing sample on as NaN, which replays an exported session (:func:`episode_channels`) exactly.
+
+Quaternion channels are w, x, y, z as their names say: a device that writes x, y, z, w must be
+reordered (renaming the columns is enough), since a unit quaternion in the wrong order is still
+a unit quaternion and nothing downstream can tell.
+
+Raw EMG (``raw_emg=True``): the EMG channels (named ``<armband>_emg/<i>``) hold raw Myo samples
+(int8 range, 200 Hz) instead of envelopes; each armband's samples go through its own
+:class:`~bimanual_gym.interface.emg.EmgFrontEnd`, in time order, restarted after a gap longer
+than 0.25 s, before the resampling (a NaN channel within a sample is the front end's dropout).
+EMG channels that mostly lie outside [0, 1] without ``raw_emg`` are an error, since raw counts
+read as envelopes would be dropouts or saturate the stiffness index.
 """
 
 from __future__ import annotations
@@ -29,10 +47,14 @@ import gymnasium as gym
 import numpy as np
 
 from bimanual_gym.inputs.source import check_channel_names
+from bimanual_gym.interface.emg import EmgFrontEnd, EmgFrontEndConfig
 
 TIME_COLUMN = "time"
 _HOLD_TOL_S = 1e-9  # a sample stamped 1 ns after the operator instant still counts as on time
 _FORMATS = (".csv", ".npz")
+DEFAULT_MAX_AGE_S = 0.25  # a sample older than this is stale (LslSource's default too)
+EMG_RESTART_GAP_S = 0.25  # raw EMG resuming after a longer gap restarts its front end
+_VECTOR_AXES = ("w", "x", "y", "z")
 
 
 @dataclass(frozen=True)
@@ -171,11 +193,89 @@ def write_channels(
     return path
 
 
-def resample_hold(recording: ChannelRecording, period_s: float, n_steps: int) -> np.ndarray:
-    """Zero-order hold of ``recording`` at ``time[0] + k·period_s``, k < n_steps: (n_steps, n)."""
-    instants = recording.time[0] + np.arange(n_steps) * period_s + _HOLD_TOL_S
-    rows = np.searchsorted(recording.time, instants, side="right") - 1
-    return recording.values[rows]
+def sample_groups(names: Sequence[str]) -> list[np.ndarray]:
+    """Column indices that are sampled together (module docstring): ``<prefix>/w|x|y|z``
+    channels form one group per prefix, every other channel is its own."""
+    groups: dict[str, list[int]] = {}
+    for i, name in enumerate(names):
+        prefix, _, axis = name.rpartition("/")
+        groups.setdefault(prefix if prefix and axis in _VECTOR_AXES else f"#{i}", []).append(i)
+    return [np.array(g) for g in groups.values()]
+
+
+def _time_tolerance(time: np.ndarray) -> float:
+    """1 ns, or 4 ulps of the largest timestamp (Unix-epoch times have ulps of ~0.2 µs)."""
+    return max(_HOLD_TOL_S, 4.0 * float(np.spacing(np.abs(time).max())))
+
+
+def resample_hold(
+    recording: ChannelRecording,
+    period_s: float,
+    n_steps: int,
+    max_age_s: float = math.inf,
+) -> np.ndarray:
+    """Per-group zero-order hold of ``recording`` at ``time[0] + k·period_s``, k < n_steps,
+    samples older than ``max_age_s`` dropped (NaN): (n_steps, n). See the module docstring."""
+    t, values = recording.time, recording.values
+    tol = _time_tolerance(t)
+    instants = t[0] + np.arange(n_steps) * period_s
+    out = np.full((n_steps, values.shape[1]), np.nan)
+    for group in sample_groups(recording.names):
+        rows = np.flatnonzero(~np.isnan(values[:, group]).any(axis=1))
+        if not rows.size:
+            continue
+        newest = np.searchsorted(t[rows], instants + tol, side="right") - 1
+        fresh = newest >= 0
+        fresh[fresh] = instants[fresh] - t[rows[newest[fresh]]] <= max_age_s + tol
+        out[np.ix_(fresh, group)] = values[rows[newest[fresh]]][:, group]
+    return out
+
+
+def raw_emg_to_envelopes(
+    recording: ChannelRecording, config: EmgFrontEndConfig | None = None
+) -> ChannelRecording:
+    """The recording with each armband's raw EMG channels (``<armband>_emg/<i>``) replaced by
+    the envelopes of an :class:`EmgFrontEnd` run over that armband's samples in time order
+    (restarted after gaps longer than :data:`EMG_RESTART_GAP_S`); other channels unchanged."""
+    armbands: dict[str, list[int]] = {}
+    for i, name in enumerate(recording.names):
+        prefix, _, channel = name.rpartition("/")
+        if prefix.endswith("_emg") and channel.isdigit():
+            armbands.setdefault(prefix, []).append(i)
+    if not armbands:
+        raise ValueError("raw_emg: the recording has no EMG channels (<armband>_emg/<i>)")
+    values = recording.values.copy()
+    for prefix, columns in armbands.items():
+        cfg = config or EmgFrontEndConfig(n_channels=len(columns))
+        if cfg.n_channels != len(columns):
+            raise ValueError(
+                f"{prefix}: {len(columns)} EMG channels, the front end expects {cfg.n_channels}"
+            )
+        rows = np.flatnonzero(~np.isnan(values[:, columns]).all(axis=1))
+        if not rows.size:
+            continue
+        # Contiguous runs of samples: a gap longer than EMG_RESTART_GAP_S starts a new run.
+        breaks = np.flatnonzero(np.diff(recording.time[rows]) > EMG_RESTART_GAP_S) + 1
+        front_end = EmgFrontEnd(cfg)
+        for run in np.split(rows, breaks):
+            front_end.reset()
+            values[np.ix_(run, columns)] = front_end.process(values[np.ix_(run, columns)])
+    return ChannelRecording(recording.time, values, recording.names)
+
+
+def _check_envelopes(recording: ChannelRecording) -> None:
+    """Raw EMG counts read as envelopes: mostly outside [0, 1]."""
+    emg = [i for i, n in enumerate(recording.names) if n.rpartition("/")[0].endswith("_emg")]
+    if not emg:
+        return
+    v = recording.values[:, emg]
+    v = v[~np.isnan(v)]
+    if v.size and np.mean((v < 0.0) | (v > 1.0)) > 0.5:
+        raise ValueError(
+            f"{100 * np.mean((v < 0) | (v > 1)):.0f} % of the EMG samples lie outside the "
+            "envelope range [0, 1]: raw Myo samples? Read them with raw_emg=True (command line: "
+            "--raw-emg), which runs the EMG front end first"
+        )
 
 
 def episode_channels(session: str | os.PathLike, episode: int = 0) -> ChannelRecording:
@@ -196,30 +296,46 @@ def episode_channels(session: str | os.PathLike, episode: int = 0) -> ChannelRec
 
 
 class RecordingSource:
-    """Replays a :class:`ChannelRecording` at the env's operator rate (zero-order hold).
+    """Replays a :class:`ChannelRecording` at the env's operator rate (per-group zero-order
+    hold, samples older than ``max_age_s`` missing; module docstring).
 
     ``n_steps`` covers the recording: ⌊duration / dt⌋ + 1 operator periods. Iterating yields the
     resampled actions in the env's channel order; :meth:`read` beyond the end holds the last
-    sample.
+    step. ``raw_emg``: the EMG channels are raw Myo samples, turned into envelopes first
+    (``True`` for the Myo front end, or its :class:`EmgFrontEndConfig`).
     """
 
     live = False
 
     def __init__(
-        self, recording: ChannelRecording | str | os.PathLike, period_s: float = 0.02
+        self,
+        recording: ChannelRecording | str | os.PathLike,
+        period_s: float = 0.02,
+        *,
+        max_age_s: float = DEFAULT_MAX_AGE_S,
+        raw_emg: bool | EmgFrontEndConfig = False,
     ) -> None:
         if not isinstance(recording, ChannelRecording):
             recording = read_channels(recording)
+        if not max_age_s >= 0.0:
+            raise ValueError(f"max_age_s must be >= 0, got {max_age_s!r}")
+        if raw_emg:
+            config = raw_emg if isinstance(raw_emg, EmgFrontEndConfig) else None
+            recording = raw_emg_to_envelopes(recording, config)
+        else:
+            _check_envelopes(recording)
         self.recording = recording
         self.action_names = recording.names
+        self.max_age_s = float(max_age_s)
         self._set_period(period_s)
 
     def _set_period(self, period_s: float) -> None:
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f"period_s must be positive and finite, got {period_s!r}")
         self.period_s = float(period_s)
-        self.n_steps = math.floor(self.recording.duration_s / self.period_s + 1e-9) + 1
-        self._actions = resample_hold(self.recording, self.period_s, self.n_steps)
+        tol = _time_tolerance(self.recording.time)
+        self.n_steps = math.floor((self.recording.duration_s + tol) / self.period_s) + 1
+        self._actions = resample_hold(self.recording, self.period_s, self.n_steps, self.max_age_s)
 
     def reset(self, env: gym.Env | None = None) -> None:
         """Take the env's operator period and channel order (names checked against it)."""
