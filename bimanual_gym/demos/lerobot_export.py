@@ -396,10 +396,7 @@ def export_session(
         if float_dtype != "float64":
             np.savez_compressed(
                 build / ACTIONS_FILE,
-                **{
-                    _episode_key(i): load_episode(path)["action"]
-                    for i, path in enumerate(paths)
-                },
+                **{_episode_key(i): load_episode(path)["action"] for i, path in enumerate(paths)},
             )
         if root.exists():
             os.replace(root, staging / "replaced")
