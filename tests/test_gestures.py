@@ -94,7 +94,7 @@ def _constant_recording(rest: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_calibrate_hand_computed() -> None:
-    cal = calibrate_gestures(*_constant_recording())
+    cal = calibrate_gestures(*_constant_recording(), settle_samples=0)  # no transitions
     assert (cal.close_channel, cal.extend_channel) == (2, 6)
     # rest level 0.02, gesture level min(0.5, 0.4) = 0.4, span 0.38.
     assert cal.th_max == pytest.approx(0.02 + 0.5 * 0.38)
@@ -125,18 +125,46 @@ def test_calibrate_recovers_rotated_armband_from_synthesized_emg(rotation: int) 
 
 
 def test_calibrate_errors() -> None:
+    def calibrate(envelopes, labels):
+        return calibrate_gestures(envelopes, labels, settle_samples=0)
+
     env, labels = _constant_recording()
     with pytest.raises(ValueError, match="lacks samples of SPREAD"):
-        calibrate_gestures(env[labels != S], labels[labels != S])
+        calibrate(env[labels != S], labels[labels != S])
     same = env.copy()
     same[labels == S] = same[labels == F]
     with pytest.raises(ValueError, match="not separable"):
-        calibrate_gestures(same, labels)
+        calibrate(same, labels)
     with pytest.raises(ValueError, match="from rest"):
-        calibrate_gestures(*_constant_recording(rest=0.6))
+        calibrate(*_constant_recording(rest=0.6))
     with pytest.raises(ValueError, match="Gesture values"):
-        calibrate_gestures(env, np.full(len(env), 7))
+        calibrate(env, np.full(len(env), 7))
     with pytest.raises(ValueError, match="labels must have shape"):
-        calibrate_gestures(env, labels[:-1])
+        calibrate(env, labels[:-1])
     with pytest.raises(ValueError, match="envelopes must have shape"):
-        calibrate_gestures(env[:, :6], labels)
+        calibrate(env[:, :6], labels)
+    with pytest.raises(ValueError, match="held longer than settle_samples=100"):
+        calibrate_gestures(env, labels)  # 10-sample segments: all inside the settling time
+    with pytest.raises(ValueError, match="settle_samples must be"):
+        calibrate_gestures(env, labels, settle_samples=-1)
+
+
+def test_calibrating_on_cues_followed_with_a_reaction_time() -> None:
+    """Labels are the cues; the hand follows 0.3 s later and the envelope lags behind it."""
+    rng = np.random.default_rng(7)
+    fist = np.where(np.arange(8) == 1, 0.35, 0.03)
+    spread = np.where(np.arange(8) == 5, 0.3, 0.03)
+    rest = np.full(8, 0.02)
+    plan = [R, F, R, S, R, F, R, S, R]
+    cues = np.repeat(plan, 400)  # 2 s per cue at 200 Hz
+    done = np.r_[np.full(60, R), cues[:-60]]  # what the hand did: 0.3 s late
+    activation = np.array([{R: rest, F: fist, S: spread}[g] for g in done])
+    env = envelope(synthesize_raw_emg(activation, rng))
+    with pytest.raises(ValueError, match="from rest"):
+        calibrate_gestures(env, cues, settle_samples=0)  # the late onsets look like rest
+    cal = calibrate_gestures(env, cues)
+    assert (cal.close_channel, cal.extend_channel) == (1, 5)
+    relay = GestureRelay(cal)
+    recognised = np.array([relay.update_from_envelope(row) for row in env])
+    settled = np.tile(np.arange(400) >= 160, len(plan))
+    assert np.mean(recognised[settled] == cues[settled]) > 0.95

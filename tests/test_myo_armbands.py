@@ -269,7 +269,7 @@ def rotated_armband_recording(roll: int, seed: int = 0):
 
 def test_calibration_from_recordings_follows_a_rotated_armband():
     stiffening, gesture_emg, labels = rotated_armband_recording(roll=3)
-    calibration = ArmCalibration.from_recordings(stiffening, gesture_emg, labels)
+    calibration = ArmCalibration.from_recordings(stiffening, gesture_emg, labels, settle_samples=0)
     assert calibration.gestures.close_channel == 3
     assert calibration.gestures.extend_channel == 7
     assert calibration.a_max == pytest.approx(8 * 0.7)  # eq. 2: Σ_i max_t a_i(t)

@@ -121,8 +121,19 @@ class GestureRelay:
         )
 
 
-def calibrate_gestures(envelopes: np.ndarray, labels: np.ndarray) -> GestureCalibration:
+SETTLE_SAMPLES = 100  # 0.5 s of 200 Hz envelopes: reaction to a cue + the envelope's rise
+
+
+def calibrate_gestures(
+    envelopes: np.ndarray, labels: np.ndarray, *, settle_samples: int = SETTLE_SAMPLES
+) -> GestureCalibration:
     """Channels and thresholds from a short labelled recording of rest, fist and spread.
+
+    The first ``settle_samples`` samples of each labelled segment (after every label change,
+    and at the start) are left out: labels are the cues the user followed, and the hand moves a
+    reaction time (0.2-0.3 s) later while the envelope rises or decays over about 1/low-pass
+    (0.25 s at 4 Hz), so those samples belong to neither state. The default, 100, is 0.5 s at
+    the Myo's 200 Hz; 0 uses every sample (labels that mark exactly what the muscles did).
 
     - close_channel: argmax over channels of (mean during FIST - mean during SPREAD);
     - extend_channel: argmax of (mean during SPREAD - mean during FIST) over the other channels;
@@ -134,6 +145,7 @@ def calibrate_gestures(envelopes: np.ndarray, labels: np.ndarray) -> GestureCali
     Args:
         envelopes: shape (T, 8), forearm envelopes [full-scale units].
         labels: shape (T,), the :class:`Gesture` value the user was asked to hold at each sample.
+        settle_samples: samples dropped at the start of each segment (see above), >= 0.
     """
     a = np.asarray(envelopes, dtype=float)
     lab = np.asarray(labels)
@@ -146,10 +158,22 @@ def calibrate_gestures(envelopes: np.ndarray, labels: np.ndarray) -> GestureCali
     valid = [int(g) for g in Gesture]
     if not np.all(np.isin(lab, valid)):
         raise ValueError(f"labels must be Gesture values {valid}, got {np.unique(lab).tolist()}")
-    masks = {g: lab == g for g in Gesture}
-    missing = [g.name for g, m in masks.items() if not m.any()]
+    if not (isinstance(settle_samples, int | np.integer) and settle_samples >= 0):
+        raise ValueError(f"settle_samples must be an int >= 0, got {settle_samples!r}")
+    missing = [g.name for g in Gesture if not np.any(lab == g)]
     if missing:
         raise ValueError(f"calibration recording lacks samples of {', '.join(missing)}")
+    # Samples since the segment began (a segment: a run of one label).
+    starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
+    since_start = np.arange(lab.size) - np.repeat(starts, np.diff(np.r_[starts, lab.size]))
+    settled = since_start >= settle_samples
+    masks = {g: (lab == g) & settled for g in Gesture}
+    short = [g.name for g, m in masks.items() if not m.any()]
+    if short:
+        raise ValueError(
+            f"no {', '.join(short)} sample is held longer than settle_samples={settle_samples}: "
+            "hold each gesture longer, or lower settle_samples"
+        )
 
     fist, spread, rest = a[masks[Gesture.FIST]], a[masks[Gesture.SPREAD]], a[masks[Gesture.REST]]
     fist_minus_spread = fist.mean(axis=0) - spread.mean(axis=0)

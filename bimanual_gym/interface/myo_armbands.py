@@ -75,13 +75,21 @@ class ArmCalibration:
         gesture_forearm_emg: np.ndarray,
         gesture_labels: np.ndarray,
         mounting: ImuMounting | None = None,
+        *,
+        settle_samples: int | None = None,
     ) -> ArmCalibration:
-        """Calibrate from 000 §IV-A's stiffening trial and a labelled gesture recording."""
-        from bimanual_gym.interface.gestures import calibrate_gestures
+        """Calibrate from 000 §IV-A's stiffening trial and a labelled gesture recording
+        (``settle_samples``: see :func:`~bimanual_gym.interface.gestures.calibrate_gestures`;
+        None: its default)."""
+        from bimanual_gym.interface.gestures import SETTLE_SAMPLES, calibrate_gestures
 
         return cls(
             a_max=calibrate_a_max(stiffening_upper_arm_emg),
-            gestures=calibrate_gestures(gesture_forearm_emg, gesture_labels),
+            gestures=calibrate_gestures(
+                gesture_forearm_emg,
+                gesture_labels,
+                settle_samples=SETTLE_SAMPLES if settle_samples is None else settle_samples,
+            ),
             mounting=mounting or ImuMounting(),
         )
 

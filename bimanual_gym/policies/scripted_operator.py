@@ -148,8 +148,12 @@ class ScriptedOperator:
     def myo_config(self) -> MyoConfig:
         """The interface calibrated for this subject (anthropometry measured, EMG calibrated)."""
         rec = self.calibration_recordings()
+        # settle_samples=0: the simulated subject's labels mark exactly what its muscles did
+        # (no reaction time to a cue), so every sample counts.
         arms = {
-            side: ArmCalibration.from_recordings(r["upper_arm"], r["forearm"], r["labels"])
+            side: ArmCalibration.from_recordings(
+                r["upper_arm"], r["forearm"], r["labels"], settle_samples=0
+            )
             for side, r in rec.items()
         }
         return MyoConfig(anthropometry=self.params.anthropometry, **arms)
