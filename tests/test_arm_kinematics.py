@@ -9,8 +9,10 @@ import pytest
 
 from bimanual_gym.geometry import (
     IDENTITY_QUAT_WXYZ,
+    axis_angle_to_quat,
     mat_to_quat,
     quat_angle,
+    quat_conj,
     quat_mul,
     quat_to_mat,
     rot_y,
@@ -242,6 +244,49 @@ def test_calibrate_mounting_recovers_random_offsets() -> None:
         assert _same_rotation(got, segment, 1e-9)
 
 
+def test_two_reference_poses_recover_each_imu_heading_and_mount() -> None:
+    """Every armband's gravity-aligned frame has its own heading ψ (a Myo's): one pose cannot
+    tell ψ from the mount, two poses a horizontal turn apart can."""
+    rng = np.random.default_rng(8)
+    headings = {s: rng.uniform(-math.pi, math.pi) for s in SEGMENTS}
+    mounts = {s: _random_quat(rng) for s in SEGMENTS}
+
+    def heading(psi):
+        return axis_angle_to_quat([0.0, 0.0, 1.0], psi)
+
+    def reading(segment_quat, s):  # the inverse of ImuMounting.segment_quat
+        return quat_mul(quat_conj(heading(headings[s])), quat_mul(segment_quat, mounts[s]))
+
+    forward = {s: I4 for s in SEGMENTS}  # arms stretched forward: every x axis along +x
+    down = {s: axis_angle_to_quat([0.0, 1.0, 0.0], math.pi / 2) for s in SEGMENTS}  # hanging
+    sensors_forward = {s: reading(forward[s], s) for s in SEGMENTS}
+    sensors_down = {s: reading(down[s], s) for s in SEGMENTS}
+    mounting = calibrate_mounting(sensors_forward, forward, (sensors_down, down))
+    one_pose = calibrate_mounting(sensors_forward, forward)
+    for s in SEGMENTS:
+        psi = getattr(mounting, f"{s}_heading_rad")
+        assert abs(math.remainder(psi - headings[s], 2 * math.pi)) < 1e-9
+        assert _same_rotation(mounting.mount_quat_wxyz(s), mounts[s], 1e-9)
+        segment = _random_quat(rng)
+        assert _same_rotation(mounting.segment_quat(reading(segment, s), s), segment, 1e-9)
+        # One pose fits it exactly but puts other poses wrong by up to the heading.
+        assert _same_rotation(one_pose.segment_quat(sensors_forward[s], s), I4, 1e-9)
+    assert (
+        max(quat_angle(one_pose.segment_quat(reading(down[s], s), s), down[s]) for s in SEGMENTS)
+        > 0.3
+    )
+
+    # A turn about the vertical between the poses leaves ψ unobservable.
+    side = {s: axis_angle_to_quat([0.0, 0.0, 1.0], math.pi / 2) for s in SEGMENTS}
+    with pytest.raises(ValueError, match="heading is not observable"):
+        calibrate_mounting(
+            sensors_forward, forward, ({s: reading(side[s], s) for s in SEGMENTS}, side)
+        )
+    # Readings of another pose than the stated one are refused.
+    with pytest.raises(ValueError, match="not the stated poses"):
+        calibrate_mounting(sensors_forward, forward, (sensors_forward, down))
+
+
 def test_segment_quat_formula_with_world_alignment() -> None:
     rng = np.random.default_rng(5)
     align, mount, sensor = (_random_quat(rng) for _ in range(3))
@@ -259,5 +304,5 @@ def test_mounting_bad_inputs() -> None:
         ImuMounting().segment_quat(I4, "finger")
     with pytest.raises(ValueError, match="unit quaternion"):
         ImuMounting(hand_mount_quat_wxyz=(2.0, 0.0, 0.0, 0.0))
-    with pytest.raises(ValueError, match="lacks segment 'hand'"):
+    with pytest.raises(ValueError, match="lack segment 'hand'"):
         calibrate_mounting({"upper_arm": I4, "forearm": I4}, {s: I4 for s in SEGMENTS})

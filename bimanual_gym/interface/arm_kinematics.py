@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bimanual_gym.geometry import mat_to_quat, quat_conj, quat_mul, quat_to_mat
+from bimanual_gym.geometry import mat_to_quat, quat_conj, quat_mul, quat_to_mat, quat_to_rotvec
 
 SIDES = ("left", "right")
 SEGMENTS = ("upper_arm", "forearm", "hand")
@@ -255,24 +255,33 @@ class ImuMounting:
 
     A segment's world orientation from its sensor's reading is
 
-        R_world_segment = R_align · R_sensor · R_mount(segment)⁻¹
+        R_world_segment = R_align · R_z(ψ_segment) · R_sensor · R_mount(segment)⁻¹
 
     with ``R_sensor`` the reading (the sensor's orientation in the IMU's own fixed reference frame),
-    ``R_align`` = ``world_align_quat_wxyz`` (that reference frame's orientation in Ψ0) and
-    ``R_mount(segment)`` = ``<segment>_mount_quat_wxyz`` (the sensor frame's orientation in the
-    segment frame). All wxyz, unit norm. With identities the reading is the segment orientation,
-    as for the simulated operator; real Myo armbands never sit aligned with the segment, and
-    :func:`calibrate_mounting` measures the offsets.
+    ``R_z(ψ_segment)`` = ``<segment>_heading_rad``, the heading of that IMU's reference frame
+    about the vertical (an armband's sensor fusion is gravity-aligned, but its heading is its
+    own, different for every armband), ``R_align`` = ``world_align_quat_wxyz`` (the arm's common
+    reference frame in Ψ0) and ``R_mount(segment)`` = ``<segment>_mount_quat_wxyz`` (the sensor
+    frame's orientation in the segment frame). Quaternions wxyz, unit norm. With identities and
+    zero headings the reading is the segment orientation, as for the simulated operator; real
+    Myo armbands never sit aligned with the segment, and :func:`calibrate_mounting` measures the
+    offsets (the headings too, from two reference poses).
     """
 
     upper_arm_mount_quat_wxyz: tuple[float, float, float, float] = _IDENTITY
     forearm_mount_quat_wxyz: tuple[float, float, float, float] = _IDENTITY
     hand_mount_quat_wxyz: tuple[float, float, float, float] = _IDENTITY
     world_align_quat_wxyz: tuple[float, float, float, float] = _IDENTITY
+    upper_arm_heading_rad: float = 0.0
+    forearm_heading_rad: float = 0.0
+    hand_heading_rad: float = 0.0
 
     def __post_init__(self) -> None:
         for name in (*(f"{s}_mount_quat_wxyz" for s in SEGMENTS), "world_align_quat_wxyz"):
             _as_unit_quat_tuple(name, getattr(self, name))
+        for segment in SEGMENTS:
+            if not math.isfinite(getattr(self, f"{segment}_heading_rad")):
+                raise ValueError(f"{segment}_heading_rad must be finite")
 
     def mount_quat_wxyz(self, segment: str) -> np.ndarray:
         """R_mount(segment): the sensor frame's orientation in the segment frame, wxyz (4,)."""
@@ -283,37 +292,110 @@ class ImuMounting:
     def segment_quat(self, sensor_quat_wxyz: np.ndarray, segment: str) -> np.ndarray:
         """World orientation of ``segment`` (unit wxyz (4,)) from its sensor's reading (wxyz)."""
         sensor = np.asarray(sensor_quat_wxyz, dtype=float)
-        out = quat_mul(
-            quat_mul(np.array(self.world_align_quat_wxyz), sensor / _norm(sensor)),
-            quat_conj(self.mount_quat_wxyz(segment)),
+        mount = self.mount_quat_wxyz(segment)
+        reference = quat_mul(
+            np.array(self.world_align_quat_wxyz),
+            _heading_quat(getattr(self, f"{segment}_heading_rad")),
         )
+        out = quat_mul(quat_mul(reference, sensor / _norm(sensor)), quat_conj(mount))
         return out / _norm(out)
+
+
+def _heading_quat(psi_rad: float) -> np.ndarray:
+    """R_z(ψ) as a wxyz quaternion."""
+    return np.array([math.cos(0.5 * psi_rad), 0.0, 0.0, math.sin(0.5 * psi_rad)])
+
+
+# The two reference poses must differ by at least this rotation about a horizontal axis, or
+# the heading of an IMU's frame is not observable (a turn about the vertical looks the same in
+# every heading).
+_MIN_HORIZONTAL_TURN_RAD = 0.5
+# Rotation between the poses seen by the sensor and stated for the segment may differ by this
+# much (angle and vertical part) before the recording is refused as inconsistent.
+_POSE_CONSISTENCY_TOL_RAD = 0.15
 
 
 def calibrate_mounting(
     sensor_quats_in_reference_pose: Mapping[str, np.ndarray],
     reference_segment_quats: Mapping[str, np.ndarray],
+    second_pose: tuple[Mapping[str, np.ndarray], Mapping[str, np.ndarray]] | None = None,
 ) -> ImuMounting:
-    """Mount offsets from one known reference pose (e.g. arms stretched forward).
+    """Mount offsets (and, from two poses, the IMUs' headings) from known reference poses.
 
-    Both mappings are keyed by segment name (``upper_arm``, ``forearm``, ``hand``) and hold wxyz
+    Each mapping is keyed by segment name (``upper_arm``, ``forearm``, ``hand``) and holds wxyz
     quaternions: the sensors' readings while the user holds the pose, and the segments' known world
-    orientations in it. The IMU reference is taken as aligned with Ψ0 (``R_align`` = identity), so
-    ``R_mount = R_world_segment⁻¹ · R_sensor``.
+    orientations in it.
+
+    One pose (e.g. arms stretched forward): the IMU references are taken as aligned with Ψ0
+    (headings 0), so ``R_mount = R_world_segment⁻¹ · R_sensor``. That holds only if every
+    armband's heading was reset facing +x.
+
+    Two poses (``second_pose`` = (sensor readings, segment orientations) of a pose that differs
+    from the first by a turn about a horizontal axis, e.g. arms forward, then hanging down): per
+    segment the heading ψ and the mount both follow. The turn between the poses is
+    ``D_w = R_w2 R_w1⁻¹`` in the world and ``D_s = R_s2 R_s1⁻¹`` in the IMU's frame, and
+    ``D_w = R_z(ψ) D_s R_z(ψ)⁻¹``: ψ turns D_s's axis onto D_w's about the vertical; then
+    ``R_mount = R_w⁻¹ R_z(ψ) R_s``, averaged over the two poses. Raises ValueError when a
+    segment turned less than 0.5 rad about a horizontal axis between the poses (ψ is then not
+    observable), or when the sensor's turn and the stated one disagree by more than 0.15 rad in
+    angle or vertical part (not the stated poses, or an IMU frame not gravity-aligned).
     """
-    mounts: dict[str, tuple[float, float, float, float]] = {}
+    poses = [(sensor_quats_in_reference_pose, reference_segment_quats)]
+    if second_pose is not None:
+        poses.append(second_pose)
+    readings: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in SEGMENTS}
+    for k, (sensors, references) in enumerate(poses):
+        for name, quats in (("sensor quaternions", sensors), ("segment quaternions", references)):
+            for segment in SEGMENTS:
+                if segment not in quats:
+                    raise ValueError(
+                        f"pose {k + 1}: the {name} lack segment {segment!r}; needed: "
+                        f"{', '.join(SEGMENTS)}, given: {', '.join(map(str, quats))}"
+                    )
+        for segment in SEGMENTS:
+            sensor = np.asarray(sensors[segment], dtype=float)
+            seg = np.asarray(references[segment], dtype=float)
+            readings[segment].append((sensor / _norm(sensor), seg / _norm(seg)))
+
+    fields: dict[str, object] = {}
     for segment in SEGMENTS:
-        for name, quats in (
-            ("sensor_quats_in_reference_pose", sensor_quats_in_reference_pose),
-            ("reference_segment_quats", reference_segment_quats),
-        ):
-            if segment not in quats:
-                raise ValueError(
-                    f"{name} lacks segment {segment!r}; needed: {', '.join(SEGMENTS)}, "
-                    f"given: {', '.join(map(str, quats))}"
-                )
-        sensor = np.asarray(sensor_quats_in_reference_pose[segment], dtype=float)
-        seg = np.asarray(reference_segment_quats[segment], dtype=float)
-        mount = quat_mul(quat_conj(seg / _norm(seg)), sensor / _norm(sensor))
-        mounts[f"{segment}_mount_quat_wxyz"] = _as_unit_quat_tuple(segment, mount / _norm(mount))
-    return ImuMounting(**mounts)
+        psi = 0.0 if len(poses) == 1 else _heading_from_two_poses(segment, readings[segment])
+        heading = _heading_quat(psi)
+        mounts = [
+            quat_mul(quat_conj(seg), quat_mul(heading, sensor)) for sensor, seg in readings[segment]
+        ]
+        mount = mounts[0] if len(mounts) == 1 else _mean_quat(mounts)
+        fields[f"{segment}_mount_quat_wxyz"] = _as_unit_quat_tuple(segment, mount)
+        fields[f"{segment}_heading_rad"] = psi
+    return ImuMounting(**fields)
+
+
+def _heading_from_two_poses(segment: str, readings: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """ψ with D_w = R_z(ψ) D_s R_z(ψ)⁻¹ (see :func:`calibrate_mounting`)."""
+    (s1, w1), (s2, w2) = readings
+    r_w = quat_to_rotvec(quat_mul(w2, quat_conj(w1)))
+    r_s = quat_to_rotvec(quat_mul(s2, quat_conj(s1)))
+    horizontal = math.hypot(r_w[0], r_w[1])
+    if horizontal < _MIN_HORIZONTAL_TURN_RAD:
+        raise ValueError(
+            f"{segment}: the reference poses differ by {horizontal:.2f} rad about a horizontal "
+            f"axis (need >= {_MIN_HORIZONTAL_TURN_RAD}); the IMU's heading is not observable — "
+            "use e.g. arms stretched forward, then hanging down"
+        )
+    angle_gap = abs(_norm(r_w) - _norm(r_s))
+    vertical_gap = abs(r_w[2] - r_s[2])
+    if max(angle_gap, vertical_gap) > _POSE_CONSISTENCY_TOL_RAD:
+        raise ValueError(
+            f"{segment}: the sensor turned {_norm(r_s):.2f} rad (vertical part {r_s[2]:.2f}) "
+            f"between the poses, the stated segment orientations {_norm(r_w):.2f} rad "
+            f"({r_w[2]:.2f}): not the stated poses, or an IMU frame that is not gravity-aligned"
+        )
+    return math.atan2(r_s[0] * r_w[1] - r_s[1] * r_w[0], r_s[0] * r_w[0] + r_s[1] * r_w[1])
+
+
+def _mean_quat(quats: list[np.ndarray]) -> np.ndarray:
+    """Normalised sum, each in the first one's hemisphere (close rotations)."""
+    total = np.zeros(4)
+    for q in quats:
+        total += q if q @ quats[0] >= 0.0 else -q
+    return total / _norm(total)
