@@ -99,6 +99,7 @@ def test_calibrate_hand_computed() -> None:
     # rest level 0.02, gesture level min(0.5, 0.4) = 0.4, span 0.38.
     assert cal.th_max == pytest.approx(0.02 + 0.5 * 0.38)
     assert cal.th_min == pytest.approx(0.02 + 0.25 * 0.38)
+    assert cal.close_weight == pytest.approx(0.4 / 0.5)  # L_e / L_c
 
 
 @pytest.mark.parametrize("rotation", [0, 3, 5])
@@ -122,6 +123,34 @@ def test_calibrate_recovers_rotated_armband_from_synthesized_emg(rotation: int) 
     recognised = np.array([relay.update_from_envelope(row) for row in env])
     settled = np.tile(np.arange(300) >= 60, len(plan))  # 0.3 s after each change
     assert np.mean(recognised[settled] == labels[settled]) > 0.97
+
+
+def test_uneven_electrode_contact_is_calibrated_out() -> None:
+    """The flexor-side pods pressed 1.3x harder, the extensor side 0.7x: a spread's cross-talk
+    on the closing pod then outweighs the extending pod, unless each is read against its own
+    gesture level (close_weight)."""
+    rng = np.random.default_rng(11)
+    contact = np.array([1.3, 1.3, 1.0, 0.7, 0.7, 0.7, 1.0, 1.3])
+    fist = np.array([0.40, 0.25, 0.08, 0.05, 0.05, 0.05, 0.08, 0.25])
+    spread = np.array([0.25, 0.15, 0.06, 0.25, 0.40, 0.25, 0.06, 0.15])  # cross-talk on pod 0
+    rest = np.full(8, 0.02)
+    plan = [R, F, R, S, R, F, R, S, R]
+    activation = np.concatenate([np.tile({R: rest, F: fist, S: spread}[g], (400, 1)) for g in plan])
+    labels = np.repeat(plan, 400)
+    env = envelope(synthesize_raw_emg(activation * contact, rng))
+    cal = calibrate_gestures(env, labels)
+    assert (cal.close_channel, cal.extend_channel) == (0, 4)
+    settled = np.tile(np.arange(400) >= 100, len(plan))
+
+    def accuracy(calibration, gesture):
+        relay = GestureRelay(calibration)
+        recognised = np.array([relay.update_from_envelope(row) for row in env])
+        mask = settled & (labels == gesture)
+        return np.mean(recognised[mask] == labels[mask])
+
+    unweighted = GestureCalibration(**{**cal.__dict__, "close_weight": 1.0})
+    assert accuracy(unweighted, S) < 0.9  # 000's raw a_c > a_e misreads spreads as fists
+    assert accuracy(cal, S) > 0.97 and accuracy(cal, F) > 0.97
 
 
 def test_calibrate_errors() -> None:

@@ -9,6 +9,13 @@ radialis), which cannot give an extending channel, so the muscle names are not u
 labelled recording (:func:`calibrate_gestures`) picks which armband channels play each role,
 as the armband's rotation on the forearm differs every time it is put on.
 
+Electrode contact. 000 compares the raw activities (a_c > a_e). A pod pressed harder on the
+skin reads every activity larger, so with uneven contact a finger spread's cross-talk on the
+closing pod can outweigh the extending pod and read as a fist. The calibration therefore also
+measures ``close_weight`` = L_e / L_c, the ratio of the extending channel's level in a spread to
+the closing channel's level in a fist, and the relay decides FIST when close_weight · a_c > a_e:
+each channel relative to its own gesture (weight 1, the default, is 000's comparison).
+
 Default channels (no calibration given): an armband has 8 pods evenly around the forearm and the
 finger flexors and extensors lie on opposite (palmar and dorsal) sides, so the simulated
 operator's closing muscles sit under pod ``DEFAULT_CLOSE_CHANNEL`` = 0 and its extending muscles
@@ -47,13 +54,15 @@ class GestureCalibration:
 
     ``extend_channel`` / ``close_channel``: forearm armband channels giving a_e / a_c (indices in
     [0, 8)); ``th_max`` / ``th_min``: the relay's resting and holding thresholds th_max, th_min of
-    000 §II-C [envelope full-scale units], 0 ≤ th_min < th_max.
+    000 §II-C [envelope full-scale units], 0 ≤ th_min < th_max; ``close_weight`` > 0: a gesture
+    is a FIST when close_weight · a_c > a_e (module docstring; 1 is 000's a_c > a_e).
     """
 
     extend_channel: int = DEFAULT_EXTEND_CHANNEL
     close_channel: int = DEFAULT_CLOSE_CHANNEL
     th_max: float = DEFAULT_TH_MAX
     th_min: float = DEFAULT_TH_MIN
+    close_weight: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("extend_channel", "close_channel"):
@@ -66,6 +75,8 @@ class GestureCalibration:
             )
         if not (math.isfinite(self.th_min) and math.isfinite(self.th_max)):
             raise ValueError("th_min and th_max must be finite")
+        if not (math.isfinite(self.close_weight) and self.close_weight > 0.0):
+            raise ValueError(f"close_weight must be finite and > 0, got {self.close_weight!r}")
         if not 0.0 <= self.th_min < self.th_max:
             raise ValueError(
                 f"need 0 <= th_min < th_max, got th_min={self.th_min}, th_max={self.th_max}"
@@ -76,8 +87,9 @@ class GestureRelay:
     """The hysteresis relay of 000 §II-C.
 
     The threshold th starts at th_max. Each update: if a_e > th or a_c > th, th becomes th_min and
-    the gesture is FIST if a_c > a_e, else SPREAD (the text of 000 §II-C, see the module
-    docstring); otherwise th becomes th_max and the hand is at REST.
+    the gesture is FIST if w a_c > a_e (w = ``close_weight``, 1 uncalibrated), else SPREAD (the
+    text of 000 §II-C, see the module docstring); otherwise th becomes th_max and the hand is at
+    REST.
     """
 
     def __init__(self, calibration: GestureCalibration | None = None) -> None:
@@ -103,7 +115,9 @@ class GestureRelay:
         """One relay step on the extending (a_e) and closing (a_c) activities [full-scale units]."""
         if a_e > self._threshold or a_c > self._threshold:
             self._threshold = self.calibration.th_min
-            self._gesture = Gesture.FIST if a_c > a_e else Gesture.SPREAD
+            self._gesture = (
+                Gesture.FIST if self.calibration.close_weight * a_c > a_e else Gesture.SPREAD
+            )
         else:
             self._threshold = self.calibration.th_max
             self._gesture = Gesture.REST
@@ -140,7 +154,8 @@ def calibrate_gestures(
     - rest level: 95th percentile of max(a_e, a_c) during REST;
     - gesture level: 25th percentile of the gesture's dominant channel (a_c in FIST, a_e in
       SPREAD), the lower of the two gestures', so that the weaker gesture still triggers;
-    - th_max = rest + 0.5 (gesture - rest), th_min = rest + 0.25 (gesture - rest).
+    - th_max = rest + 0.5 (gesture - rest), th_min = rest + 0.25 (gesture - rest);
+    - close_weight = L_e / L_c, the medians of a_e during SPREAD and of a_c during FIST.
 
     Args:
         envelopes: shape (T, 8), forearm envelopes [full-scale units].
@@ -199,4 +214,5 @@ def calibrate_gestures(
         close_channel=close,
         th_max=rest_level + 0.5 * span,
         th_min=rest_level + 0.25 * span,
+        close_weight=float(np.median(spread[:, extend]) / np.median(fist[:, close])),
     )
