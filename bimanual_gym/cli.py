@@ -55,6 +55,7 @@ def _open_source(spec: str, args: argparse.Namespace | None = None):
             arg,
             max_age_s=getattr(args, "max_age", inputs.recording.DEFAULT_MAX_AGE_S),
             raw_emg=getattr(args, "raw_emg", False),
+            ignore_unknown=getattr(args, "ignore_unknown_columns", False),
         )
     if kind == "lsl":
         return inputs.LslSource(inputs.myo_streams(emg=arg or "raw"))
@@ -300,6 +301,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="csv/npz source: the EMG columns are raw Myo samples (int8, 200 Hz), run through "
         "the EMG front end",
+    )
+    p.add_argument(
+        "--ignore-unknown-columns",
+        action="store_true",
+        help="csv/npz source: drop columns that are not the env's channels (a log's others)",
     )
     p.add_argument(
         "--max-age",

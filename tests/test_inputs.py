@@ -131,6 +131,22 @@ def test_recording_names_are_checked_against_the_env(env, tmp_path):
     assert "unknown (1): left/elbow_imu/w" in message
     with pytest.raises(ChannelNameError):
         RecordingSource(path).reset(env)
+    assert len(message) < 400  # lists what is wrong, not all 56 names
+
+    # A lab's log with other columns: refused, or dropped when asked to.
+    home = env.unwrapped.home_action()
+    extra = ChannelRecording(
+        np.arange(3) * DT,
+        np.hstack([np.tile(home, (3, 1)), np.ones((3, 2))]),
+        (*names, "battery", "marker"),
+    )
+    path = write_channels(tmp_path / "log.csv", extra)
+    with pytest.raises(ChannelNameError, match=r"unknown \(2\): battery, marker"):
+        read_channels(path, names)
+    assert read_channels(path, names, ignore_unknown=True).names == tuple(names)
+    source = RecordingSource(path, ignore_unknown=True)
+    source.reset(env)
+    np.testing.assert_array_equal(next(iter(source)), home)
     with pytest.raises(ValueError, match="strictly increasing: row 2"):
         ChannelRecording(np.array([0.0, 0.1, 0.1]), np.zeros((3, 1)), ("a",))
     with pytest.raises(ValueError, match="no 'time' column"):

@@ -96,9 +96,15 @@ class ChannelRecording:
     def duration_s(self) -> float:
         return float(self.time[-1] - self.time[0])
 
-    def select(self, names: Sequence[str]) -> ChannelRecording:
-        """The recording with its channels in the order of ``names`` (checked, see below)."""
-        check_channel_names(self.names, names, "recording")
+    def select(self, names: Sequence[str], ignore_unknown: bool = False) -> ChannelRecording:
+        """The recording with its channels in the order of ``names`` (checked, see
+        :func:`read_channels`); ``ignore_unknown`` drops channels ``names`` does not have (a
+        log's other columns) instead of refusing them."""
+        own = self.names
+        if ignore_unknown:
+            wanted = set(names)
+            own = tuple(n for n in own if n in wanted)
+        check_channel_names(own, names, "recording")
         index = {n: i for i, n in enumerate(self.names)}
         return ChannelRecording(self.time, self.values[:, [index[n] for n in names]], tuple(names))
 
@@ -115,18 +121,22 @@ def read_channels(
     action_names: Sequence[str] | None = None,
     *,
     time_column: str = TIME_COLUMN,
+    ignore_unknown: bool = False,
 ) -> ChannelRecording:
     """Load a CSV or NPZ recording (module docstring).
 
     With ``action_names`` (e.g. ``env.unwrapped.action_names``) the channels are checked against
-    them, missing, unknown and duplicated names listed in the error, and returned in that order.
+    them, missing, unknown and duplicated names listed in the error, and returned in that order;
+    ``ignore_unknown`` drops the columns that are not action channels instead.
     """
     path = Path(path)
     if _suffix(path) == ".csv":
         recording = _read_csv(path, time_column)
     else:
         recording = _read_npz(path, time_column)
-    return recording if action_names is None else recording.select(tuple(action_names))
+    if action_names is None:
+        return recording
+    return recording.select(tuple(action_names), ignore_unknown)
 
 
 def _read_csv(path: Path, time_column: str) -> ChannelRecording:
@@ -302,7 +312,9 @@ class RecordingSource:
     ``n_steps`` covers the recording: ⌊duration / dt⌋ + 1 operator periods. Iterating yields the
     resampled actions in the env's channel order; :meth:`read` beyond the end holds the last
     step. ``raw_emg``: the EMG channels are raw Myo samples, turned into envelopes first
-    (``True`` for the Myo front end, or its :class:`EmgFrontEndConfig`).
+    (``True`` for the Myo front end, or its :class:`EmgFrontEndConfig`). ``ignore_unknown``:
+    columns that are not the env's action channels are dropped at :meth:`reset` rather than
+    refused.
     """
 
     live = False
@@ -314,6 +326,7 @@ class RecordingSource:
         *,
         max_age_s: float = DEFAULT_MAX_AGE_S,
         raw_emg: bool | EmgFrontEndConfig = False,
+        ignore_unknown: bool = False,
     ) -> None:
         if not isinstance(recording, ChannelRecording):
             recording = read_channels(recording)
@@ -327,6 +340,7 @@ class RecordingSource:
         self.recording = recording
         self.action_names = recording.names
         self.max_age_s = float(max_age_s)
+        self.ignore_unknown = ignore_unknown
         self._set_period(period_s)
 
     def _set_period(self, period_s: float) -> None:
@@ -342,7 +356,7 @@ class RecordingSource:
         if env is None:
             return
         u = env.unwrapped
-        self.recording = self.recording.select(u.action_names)
+        self.recording = self.recording.select(u.action_names, self.ignore_unknown)
         self.action_names = self.recording.names
         self._set_period(u.dt)
 

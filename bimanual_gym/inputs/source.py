@@ -40,13 +40,19 @@ def check_channel_names(
         return
     parts = [f"{what} channel names do not match the env's {len(expected)} action names"]
     if missing:
-        parts.append(f"missing ({len(missing)}): {', '.join(missing)}")
+        parts.append(f"missing ({len(missing)}): {_some(missing)}")
     if unknown:
-        parts.append(f"unknown ({len(unknown)}): {', '.join(unknown)}")
+        parts.append(f"unknown ({len(unknown)}): {_some(unknown)}")
     if duplicates:
-        parts.append(f"duplicated: {', '.join(duplicates)}")
-    parts.append(f"expected: {', '.join(expected)}")
+        parts.append(f"duplicated: {_some(duplicates)}")
+    parts.append("the env's names: env.unwrapped.action_names, or docs/channels.md")
     raise ChannelNameError("; ".join(parts))
+
+
+def _some(names: Sequence[str], most: int = 12) -> str:
+    """The first ``most`` names, and how many more."""
+    shown = ", ".join(names[:most])
+    return shown if len(names) <= most else f"{shown} ... and {len(names) - most} more"
 
 
 @runtime_checkable
