@@ -15,6 +15,21 @@ def test_calibrate_a_max_sums_per_channel_maxima() -> None:
     assert calibrate_a_max(envelopes) == pytest.approx(0.4 + 0.5 + 0.6)
 
 
+def test_calibrate_a_max_can_ignore_a_brief_artefact() -> None:
+    # 2 s at 200 Hz of a held contraction (0.3 on each of 8 channels) and a 50 ms cable tug.
+    envelopes = np.full((400, 8), 0.3)
+    envelopes[200:210, 2] = 0.9
+    assert calibrate_a_max(envelopes) == pytest.approx(7 * 0.3 + 0.9)  # eq. 2: the tug counts
+    assert calibrate_a_max(envelopes, hold_samples=40) == pytest.approx(8 * 0.3)
+    # Held for longer than the window, a level is the subject's own.
+    envelopes[200:260, 2] = 0.9
+    assert calibrate_a_max(envelopes, hold_samples=40) == pytest.approx(7 * 0.3 + 0.9)
+    with pytest.raises(ValueError, match="hold_samples"):
+        calibrate_a_max(envelopes, hold_samples=0)
+    with pytest.raises(ValueError, match="hold_samples"):
+        calibrate_a_max(envelopes, hold_samples=401)
+
+
 @pytest.mark.parametrize(
     "bad",
     [np.zeros((0, 8)), np.zeros((10, 8)), np.array([[0.1, np.nan]]), np.ones(8), -np.ones((3, 2))],

@@ -77,14 +77,16 @@ class ArmCalibration:
         mounting: ImuMounting | None = None,
         *,
         settle_samples: int | None = None,
+        a_max_hold_samples: int = 1,
     ) -> ArmCalibration:
         """Calibrate from 000 §IV-A's stiffening trial and a labelled gesture recording
-        (``settle_samples``: see :func:`~bimanual_gym.interface.gestures.calibrate_gestures`;
-        None: its default)."""
+        (``settle_samples``: see :func:`~bimanual_gym.interface.gestures.calibrate_gestures`,
+        None: its default; ``a_max_hold_samples``: ``hold_samples`` of
+        :func:`~bimanual_gym.interface.stiffness.calibrate_a_max`)."""
         from bimanual_gym.interface.gestures import SETTLE_SAMPLES, calibrate_gestures
 
         return cls(
-            a_max=calibrate_a_max(stiffening_upper_arm_emg),
+            a_max=calibrate_a_max(stiffening_upper_arm_emg, a_max_hold_samples),
             gestures=calibrate_gestures(
                 gesture_forearm_emg,
                 gesture_labels,

@@ -9,12 +9,17 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def calibrate_a_max(envelopes: np.ndarray) -> float:
+def calibrate_a_max(envelopes: np.ndarray, hold_samples: int = 1) -> float:
     """a_max = Σ_i max_t a_i(t) of 000 eq. 2, from a calibration recording.
 
     Args:
         envelopes: shape (T, n), the upper-arm envelopes a_i(t) [full-scale units] while the user
             stiffens the arm as much as possible (000 §IV-A).
+        hold_samples: each channel's maximum is of the level it held for this many consecutive
+            samples (the maximum of its running minimum over that window). 1 is eq. 2's plain
+            maximum; a few tenths of a second (e.g. 40 samples at 200 Hz) keep a brief artefact
+            — a cable tug, an electrode lifting — from inflating a_max, which would shrink every
+            later stiffness index.
 
     Returns:
         a_max [full-scale units], > 0.
@@ -26,6 +31,14 @@ def calibrate_a_max(envelopes: np.ndarray) -> float:
         raise ValueError("envelopes contain non-finite values")
     if np.any(a < 0.0):
         raise ValueError("envelopes must be non-negative (rectified activity)")
+    if not (isinstance(hold_samples, int | np.integer) and 1 <= hold_samples <= a.shape[0]):
+        raise ValueError(
+            f"hold_samples must be an int in [1, {a.shape[0]}] (the recording's length), "
+            f"got {hold_samples!r}"
+        )
+    if hold_samples > 1:
+        windows = np.lib.stride_tricks.sliding_window_view(a, hold_samples, axis=0)
+        a = windows.min(axis=-1)  # (T - hold + 1, n): the level held over each window
     a_max = float(np.sum(np.max(a, axis=0)))
     if a_max <= 0.0:
         raise ValueError("calibration recording is all zero: no muscle activity recorded")
