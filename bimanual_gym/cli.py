@@ -92,17 +92,38 @@ def _collect_from_source(args: argparse.Namespace, env, source) -> int:
     return 0
 
 
-def _env_kwargs(path: Path | None) -> dict:
+def _env_kwargs(path: Path | None, env_id: str) -> dict:
     """``--env-kwargs``: gym.make keyword arguments from a JSON file (see
-    :func:`bimanual_gym.demos.serialize.save_env_kwargs`)."""
+    :func:`bimanual_gym.demos.serialize.save_env_kwargs`), checked against the env's factory."""
     if path is None:
         return {}
+    import inspect
+
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
     from bimanual_gym.demos.serialize import load_env_kwargs
 
     try:
-        return load_env_kwargs(path)
+        kwargs = load_env_kwargs(path)
     except json.JSONDecodeError as exc:
         raise CliError(f"--env-kwargs {path}: not JSON ({exc})") from None
+    entry = gym.spec(env_id).entry_point
+    factory = load_env_creator(entry) if isinstance(entry, str) else entry
+    valid = [*inspect.signature(factory).parameters, "max_episode_steps"]
+    unknown = sorted(set(kwargs) - set(valid))
+    if unknown:
+        raise CliError(
+            f"--env-kwargs {path}: {env_id} takes no {', '.join(unknown)}; "
+            f"it takes {', '.join(valid)}"
+        )
+    if "operator" in valid and "operator" not in kwargs:
+        print(
+            f"bimanual-gym: note: {path} has no 'operator': the armbands are calibrated for the "
+            "simulated subject",
+            file=sys.stderr,
+        )
+    return kwargs
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
@@ -137,7 +158,7 @@ def _collect(args: argparse.Namespace) -> int:
         raise CliError(f"strategy {args.strategy!r} does not apply to {args.env}; use {valid}")
     source = None if args.source == "scripted" else _open_source(args.source, args)
     env = SessionRecorder(
-        make_env(args.env, None, args.strategy, **_env_kwargs(args.env_kwargs)),
+        make_env(args.env, None, args.strategy, **_env_kwargs(args.env_kwargs, args.env)),
         args.out,
         camera=args.camera,
         width=args.width,

@@ -282,6 +282,11 @@ def test_two_reference_poses_recover_each_imu_heading_and_mount() -> None:
         calibrate_mounting(
             sensors_forward, forward, ({s: reading(side[s], s) for s in SEGMENTS}, side)
         )
+    # Near a half turn (arms overhead, then hanging down) ψ and ψ + π fit alike: refused.
+    overhead = {s: axis_angle_to_quat([0.0, 1.0, 0.0], -math.pi / 2 + 0.1) for s in SEGMENTS}
+    sensors_overhead = {s: reading(overhead[s], s) for s in SEGMENTS}
+    with pytest.raises(ValueError, match="half turn"):
+        calibrate_mounting(sensors_overhead, overhead, (sensors_down, down))
     # Readings of another pose than the stated one are refused.
     with pytest.raises(ValueError, match="not the stated poses"):
         calibrate_mounting(sensors_forward, forward, (sensors_forward, down))

@@ -266,6 +266,12 @@ def test_raw_emg_recordings_go_through_the_front_end(env):
     rec = ChannelRecording(np.arange(n) / 200.0, values, names)
     with pytest.raises(ValueError, match="raw_emg=True"):
         RecordingSource(rec)
+    quiet = values.copy()
+    quiet[:, emg] = np.round(rng.normal(0.0, 0.7, (n, len(emg))))  # counts at rest: -1, 0, 1
+    with pytest.raises(ValueError, match="all integers"):
+        RecordingSource(ChannelRecording(rec.time, quiet, names))
+    with pytest.raises(ValueError, match="sampled at 100 Hz"):
+        RecordingSource(ChannelRecording(rec.time * 2.0, values, names), raw_emg=True)
     source = RecordingSource(rec, raw_emg=True)
     source.reset(env)
     actions = np.array(list(source))

@@ -198,6 +198,10 @@ def test_cli_collect_takes_the_subject_calibration_and_cleans_up_a_failed_run(tm
     recorded, replayed = replay(out, 0)  # the calibrated env is rebuilt from the session
     np.testing.assert_array_equal(recorded["observation"], replayed["observation"])
     capsys.readouterr()
+    typo = save_env_kwargs(tmp_path / "typo.json", operater=subject)
+    argv = ["collect", "--source", f"csv:{csv}", "--env-kwargs", str(typo), "--out", str(out)]
+    assert main(argv) == 1
+    assert "takes no operater; it takes task, operator" in capsys.readouterr().err
     # A source that cannot be opened: one line, and no half-made session folder left behind.
     failed = tmp_path / "no_pad"
     assert main(["collect", "--source", "gamepad:7", "--out", str(failed)]) == 1

@@ -564,8 +564,9 @@ def replay_dataset_episode(
     Returns (stored qpos, replayed qpos), both (T + 1, nq): the rows before every action (the
     replayed ones rounded to the dataset's float precision, as the stored ones were) and the
     state after the last. Equal bit for bit: the actions are the float64 ones (the parquet's of
-    a float64 export, :data:`ACTIONS_FILE` of a float32 one); without either (a float32 dataset
-    edited by other tools) the float32 channels are rounded and the replay only stays close.
+    a float64 export, :data:`ACTIONS_FILE` of a float32 one, used only where it rounds to the
+    parquet's); without them (a float32 dataset edited by other tools) the float32 channels are
+    rounded and the replay only stays close.
     """
     from bimanual_gym.demos.recording import make_from_spec_dict
 
@@ -577,8 +578,10 @@ def replay_dataset_episode(
     env.reset(seed=meta["seed"])
     replayed = [env.unwrapped.data.qpos.copy()]
     actions = exact_actions(root, episode_index)
-    if actions is None:
-        actions = stored["action"].astype(np.float64)
+    rounded = stored["action"]
+    if actions is None or not np.array_equal(actions.astype(rounded.dtype), rounded):
+        # No exact actions, or ones that are not this dataset's (edited by other tools).
+        actions = rounded.astype(np.float64)
     for action in actions:
         env.step(action)
         replayed.append(env.unwrapped.data.qpos.copy())

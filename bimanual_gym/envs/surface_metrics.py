@@ -244,12 +244,19 @@ def alignment(board_quat_wxyz: np.ndarray, tool_quat_wxyz: np.ndarray) -> np.nda
 
 
 def _alignment(board_quat_wxyz: np.ndarray, tool_quat_wxyz: np.ndarray) -> float:
-    """z_board · z_tool, each z the third column of its quaternion's rotation matrix."""
-    (bw, bx, by, bz), (tw, tx, ty, tz) = (
-        [float(v) for v in q] for q in (board_quat_wxyz, tool_quat_wxyz)
-    )
-    b = (2.0 * (bx * bz + bw * by), 2.0 * (by * bz - bw * bx), 1.0 - 2.0 * (bx * bx + by * by))
-    t = (2.0 * (tx * tz + tw * ty), 2.0 * (ty * tz - tw * tx), 1.0 - 2.0 * (tx * tx + ty * ty))
+    """z_board · z_tool, each z the third column of its quaternion's rotation matrix (the
+    homogeneous form, divided by |q|², so quaternions need not be exactly unit)."""
+
+    def z_axis(q: np.ndarray) -> tuple[float, float, float]:
+        w, x, y, z = (float(v) for v in q)
+        n2 = w * w + x * x + y * y + z * z
+        return (
+            2.0 * (x * z + w * y) / n2,
+            2.0 * (y * z - w * x) / n2,
+            (w * w - x * x - y * y + z * z) / n2,
+        )
+
+    b, t = z_axis(board_quat_wxyz), z_axis(tool_quat_wxyz)
     return b[0] * t[0] + b[1] * t[1] + b[2] * t[2]
 
 

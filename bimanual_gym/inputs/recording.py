@@ -31,7 +31,9 @@ Raw EMG (``raw_emg=True``): the EMG channels (named ``<armband>_emg/<i>``) hold 
 :class:`~bimanual_gym.interface.emg.EmgFrontEnd`, in time order, restarted after a gap longer
 than 0.25 s, before the resampling (a NaN channel within a sample is the front end's dropout).
 EMG channels that mostly lie outside [0, 1] without ``raw_emg`` are an error, since raw counts
-read as envelopes would be dropouts or saturate the stiffness index.
+read as envelopes would be dropouts or saturate the stiffness index; so are integer-valued EMG
+channels with values outside [0, 1] (raw counts at rest). Raw EMG sampled at another rate than
+the front end's (200 Hz by default, within 10 %) is refused too.
 """
 
 from __future__ import annotations
@@ -264,6 +266,14 @@ def raw_emg_to_envelopes(
         rows = np.flatnonzero(~np.isnan(values[:, columns]).all(axis=1))
         if not rows.size:
             continue
+        if rows.size > 1:
+            rate = 1.0 / float(np.median(np.diff(recording.time[rows])))
+            if abs(rate / cfg.sample_rate_hz - 1.0) > 0.1:
+                raise ValueError(
+                    f"{prefix}: raw EMG sampled at {rate:.4g} Hz, the front end filters at "
+                    f"{cfg.sample_rate_hz:g} Hz: pass raw_emg=EmgFrontEndConfig("
+                    f"sample_rate_hz={rate:.4g})"
+                )
         # Contiguous runs of samples: a gap longer than EMG_RESTART_GAP_S starts a new run.
         breaks = np.flatnonzero(np.diff(recording.time[rows]) > EMG_RESTART_GAP_S) + 1
         front_end = EmgFrontEnd(cfg)
@@ -274,17 +284,23 @@ def raw_emg_to_envelopes(
 
 
 def _check_envelopes(recording: ChannelRecording) -> None:
-    """Raw EMG counts read as envelopes: mostly outside [0, 1]."""
+    """Refuse raw EMG counts read as envelopes: integers with some outside [0, 1] (counts at
+    rest are -1, 0, 1, ...), or values mostly outside [0, 1]."""
     emg = [i for i, n in enumerate(recording.names) if n.rpartition("/")[0].endswith("_emg")]
     if not emg:
         return
     v = recording.values[:, emg]
-    v = v[~np.isnan(v)]
-    if v.size and np.mean((v < 0.0) | (v > 1.0)) > 0.5:
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return
+    outside = (v < 0.0) | (v > 1.0)
+    if outside.mean() > 0.5 or (outside.any() and np.all(v == np.round(v))):
         raise ValueError(
-            f"{100 * np.mean((v < 0) | (v > 1)):.0f} % of the EMG samples lie outside the "
-            "envelope range [0, 1]: raw Myo samples? Read them with raw_emg=True (command line: "
-            "--raw-emg), which runs the EMG front end first"
+            f"the EMG columns look like raw Myo samples ({100 * outside.mean():.0f} % outside the "
+            "envelope range [0, 1]"
+            + (", all integers" if np.all(v == np.round(v)) else "")
+            + "): read them with raw_emg=True (command line: --raw-emg), which runs the EMG "
+            "front end first"
         )
 
 

@@ -310,6 +310,9 @@ def _heading_quat(psi_rad: float) -> np.ndarray:
 # the heading of an IMU's frame is not observable (a turn about the vertical looks the same in
 # every heading).
 _MIN_HORIZONTAL_TURN_RAD = 0.5
+# A turn this close to a half turn has an ambiguous axis direction, and a half turn is the same
+# for ψ and ψ + π: the heading is then not determined.
+_MAX_TURN_RAD = math.pi - 0.3
 # Rotation between the poses seen by the sensor and stated for the segment may differ by this
 # much (angle and vertical part) before the recording is refused as inconsistent.
 _POSE_CONSISTENCY_TOL_RAD = 0.15
@@ -337,8 +340,9 @@ def calibrate_mounting(
     ``D_w = R_z(ψ) D_s R_z(ψ)⁻¹``: ψ turns D_s's axis onto D_w's about the vertical; then
     ``R_mount = R_w⁻¹ R_z(ψ) R_s``, averaged over the two poses. Raises ValueError when a
     segment turned less than 0.5 rad about a horizontal axis between the poses (ψ is then not
-    observable), or when the sensor's turn and the stated one disagree by more than 0.15 rad in
-    angle or vertical part (not the stated poses, or an IMU frame not gravity-aligned).
+    observable) or more than π - 0.3 rad in all (near a half turn ψ and ψ + π fit alike), or
+    when the sensor's turn and the stated one disagree by more than 0.15 rad in angle or
+    vertical part (not the stated poses, or an IMU frame not gravity-aligned).
     """
     poses = [(sensor_quats_in_reference_pose, reference_segment_quats)]
     if second_pose is not None:
@@ -381,6 +385,12 @@ def _heading_from_two_poses(segment: str, readings: list[tuple[np.ndarray, np.nd
             f"{segment}: the reference poses differ by {horizontal:.2f} rad about a horizontal "
             f"axis (need >= {_MIN_HORIZONTAL_TURN_RAD}); the IMU's heading is not observable — "
             "use e.g. arms stretched forward, then hanging down"
+        )
+    if _norm(r_w) > _MAX_TURN_RAD:
+        raise ValueError(
+            f"{segment}: the reference poses are {_norm(r_w):.2f} rad apart, too close to a half "
+            "turn (the heading is then ambiguous by π); use poses about 90° apart, e.g. arms "
+            "stretched forward, then hanging down"
         )
     angle_gap = abs(_norm(r_w) - _norm(r_s))
     vertical_gap = abs(r_w[2] - r_s[2])
