@@ -4,17 +4,23 @@ from __future__ import annotations
 
 import argparse
 
-import bimanual_gym  # noqa: F401  (registers the envs)
+import bimanual_gym
 from bimanual_gym.benchmark import benchmark
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--env", default="bimanual_gym/BoxPickPlace-v0")
+    parser.add_argument(
+        "--env", default="bimanual_gym/BoxPickPlace-v0", help="an env id, or 'all' for every env"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    print(benchmark(args.env, args.seed, args.repeats).table())
+    env_ids = bimanual_gym.env_ids() if args.env == "all" else [args.env]
+    for i, env_id in enumerate(env_ids):
+        if i:
+            print()
+        print(benchmark(env_id, args.seed, args.repeats).table(), flush=True)
 
 
 if __name__ == "__main__":
