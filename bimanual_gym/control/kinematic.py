@@ -43,7 +43,6 @@ import mujoco
 import numpy as np
 
 from bimanual_gym.control.impedance import ArmHandles
-from bimanual_gym.geometry import quat_conj, quat_mul, quat_to_rotvec
 from bimanual_gym.robots.baxter import BAXTER_JOINTS, BAXTER_VELOCITY_LIMITS_RAD_S
 
 
@@ -173,6 +172,21 @@ class KinematicPid:
             self._act_adr[side] = model.actuator_actadr[act]
         self._vmax = np.array(BAXTER_VELOCITY_LIMITS_RAD_S)
         self._jac = np.zeros((6, model.nv))
+        # Per step work arrays and the gains as arrays (the config is frozen).
+        self._dofs = {}
+        for side, ids in self.arms.items():
+            start = int(ids.dof_ids[0])
+            if not np.array_equal(ids.dof_ids, start + np.arange(len(ids.dof_ids))):
+                raise ValueError(f"{side} arm dofs must be consecutive in the model")
+            self._dofs[side] = slice(start, start + len(ids.dof_ids))
+        gains = {"left": self.config.left, "right": self.config.right}
+        self._kp = {k: np.asarray(g.kp, dtype=float) for k, g in gains.items()}
+        self._kd = {k: np.asarray(g.kd, dtype=float) for k, g in gains.items()}
+        self._arm_jac = np.empty((6, len(BAXTER_JOINTS)))
+        self._jjt = np.empty((6, 6))
+        self._y = np.empty(6)
+        self._quat = np.empty(4)
+        self._dq = np.empty(4)
         self.posture = {side: np.zeros(len(BAXTER_JOINTS)) for side in sides}
         self.period_s = 0.02
         self.reset_memory()
@@ -205,7 +219,8 @@ class KinematicPid:
             else:
                 raise TypeError(f"{side}: no kinematic reference type {type(ref).__name__}")
             # Velocity limits: the whole vector scaled down, so the motion keeps its direction.
-            qd = qd / max(1.0, float(np.max(np.abs(qd) / self._vmax)))
+            if self._engaged[side]:
+                qd = qd / max(1.0, float(np.max(np.abs(qd) / self._vmax)))
             data.ctrl[self._act[side]] = qd
             self.velocity[side] = qd
 
@@ -230,42 +245,49 @@ class KinematicPid:
             return self._idle(data, side)
         self._engaged[side] = True
         ids = self.arms[side]
-        gains = self.config.left if side == "left" else self.config.right
         site = ids.site_id
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, data.site_xmat[site])
         error = np.zeros(6)
         if ref.track_position:
             error[:3] = ref.pos - data.site_xpos[site]
         if ref.track_orientation:
-            error[3:] = quat_to_rotvec(quat_mul(ref.quat_wxyz, quat_conj(quat)))
+            # The rotation vector of q_d ⊗ q⁻¹, the short way round (MuJoCo's quaternion calls).
+            quat, dq = self._quat, self._dq
+            mujoco.mju_mat2Quat(quat, data.site_xmat[site])
+            mujoco.mju_negQuat(quat, quat)
+            mujoco.mju_mulQuat(dq, np.asarray(ref.quat_wxyz, dtype=float), quat)
+            if dq[0] < 0.0:
+                np.negative(dq, out=dq)
+            mujoco.mju_quat2Vel(error[3:], dq, 1.0)
         key = (ref.track_position, ref.track_orientation)
-        twist = np.asarray(gains.kp) * error + np.asarray(gains.kd) * self._derivative(
-            side, error, key
-        )
-        jac = self._jac
+        twist = self._kp[side] * error + self._kd[side] * self._derivative(side, error, key)
+        jac, j, jjt, y = self._jac, self._arm_jac, self._jjt, self._y
         mujoco.mj_jacSite(self._model, data, jac[:3], jac[3:], site)
-        j = jac[:, ids.dof_ids]
-        lam2 = self.config.dls_damping**2
-        jjt = j @ j.T + lam2 * np.eye(6)
-        qd = j.T @ np.linalg.solve(jjt, twist)
+        j[:] = jac[:, self._dofs[side]]
+        # q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ u (damped least squares), by MuJoCo's Cholesky routines.
+        mujoco.mju_mulMatMatT(jjt, j, j)
+        jjt_exact = jjt.copy()
+        jjt.flat[::7] += self.config.dls_damping**2  # the diagonal
+        mujoco.mju_cholFactor(jjt, 0.0)
+        mujoco.mju_cholSolve(y, jjt, twist)
+        qd = j.T @ y
         # Null-space pull towards the start posture: (I - J^+ J) k (q0 - q), with the exact
         # projector (J has full row rank in Baxter's working region), so it moves no end effector.
         pull = self.config.null_gain * (self.posture[side] - data.qpos[ids.qpos_ids])
-        qd += pull - j.T @ np.linalg.solve(j @ j.T + 1e-10 * np.eye(6), j @ pull)
+        jjt_exact.flat[::7] += 1e-10
+        mujoco.mju_cholFactor(jjt_exact, 0.0)
+        mujoco.mju_cholSolve(y, jjt_exact, j @ pull)
+        qd += pull - j.T @ y
         return qd
 
     def _joint_space(self, data: mujoco.MjData, side: str, ref: JointReference) -> np.ndarray:
         if not ref.engaged:
             return self._idle(data, side)
         self._engaged[side] = True
-        gains = self.config.right if side == "right" else self.config.left
-        if len(gains.kp) != len(BAXTER_JOINTS):
-            raise ValueError(f"{side}: joint-space PID needs 7 gains, got {len(gains.kp)}")
+        kp, kd = self._kp[side], self._kd[side]
+        if len(kp) != len(BAXTER_JOINTS):
+            raise ValueError(f"{side}: joint-space PID needs 7 gains, got {len(kp)}")
         error = np.asarray(ref.q_rad, dtype=float) - data.qpos[self.arms[side].qpos_ids]
-        return np.asarray(gains.kp) * error + np.asarray(gains.kd) * self._derivative(
-            side, error, ("joint",)
-        )
+        return kp * error + kd * self._derivative(side, error, ("joint",))
 
     # -- recording ---------------------------------------------------------------------------
     def reference_names(self, side: str) -> tuple[str, ...]:

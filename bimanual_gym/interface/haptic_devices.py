@@ -77,7 +77,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from bimanual_gym.channels import ChannelGroup, ChannelLayout, scalar, vec3
-from bimanual_gym.geometry import quat_to_mat
 from bimanual_gym.interface.emg import butterworth2
 from bimanual_gym.robots.baxter import BAXTER_JOINTS, BAXTER_NEUTRAL_Q_RAD
 
@@ -175,15 +174,18 @@ def quat_wxyz_to_rpy(quat_wxyz: np.ndarray) -> np.ndarray:
     """[roll, pitch, yaw] [rad] of a unit quaternion (wxyz), pitch in [-π/2, π/2].
 
     At pitch = ±π/2 (gimbal lock) roll is set to 0 and yaw carries the whole rotation about z.
+    The rotation matrix entries it needs, written out from the (normalised) quaternion.
     """
-    R = quat_to_mat(quat_wxyz)
-    pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
-    if abs(R[2, 0]) < 1.0 - 1e-12:
-        roll = math.atan2(R[2, 1], R[2, 2])
-        yaw = math.atan2(R[1, 0], R[0, 0])
+    w, x, y, z = (float(v) for v in quat_wxyz)
+    s = 2.0 / (w * w + x * x + y * y + z * z)
+    r20 = s * (x * z - w * y)
+    pitch = math.asin(max(-1.0, min(1.0, -r20)))
+    if abs(r20) < 1.0 - 1e-12:
+        roll = math.atan2(s * (y * z + w * x), 1.0 - s * (x * x + y * y))
+        yaw = math.atan2(s * (x * y + w * z), 1.0 - s * (y * y + z * z))
     else:
         roll = 0.0
-        yaw = math.atan2(-R[0, 1], R[1, 1])
+        yaw = math.atan2(-s * (x * y - w * z), 1.0 - s * (x * x + z * z))
     return np.array([roll, pitch, yaw])
 
 
@@ -246,11 +248,13 @@ def predict_axis(displacement_m: np.ndarray, min_travel_m: float, dominance: flo
     map was anchored; the leader is accepted when |Δ_k| ≥ ``min_travel_m`` and |Δ_k| ≥
     ``dominance`` × the runner-up (see the module docstring; 003 §IV-C.1 names the method only).
     """
-    evidence = np.abs(np.asarray(displacement_m, dtype=float))
-    order = np.argsort(evidence)
+    evidence = [abs(float(d)) for d in displacement_m]
+    if len(evidence) != 3:
+        raise ValueError(f"displacement_m must have 3 components, got {len(evidence)}")
+    order = sorted(range(3), key=evidence.__getitem__)  # stable: ties keep the lower axis first
     best, second = evidence[order[-1]], evidence[order[-2]]
     if best >= min_travel_m and best >= dominance * second:
-        return int(order[-1])
+        return order[-1]
     return None
 
 
@@ -479,7 +483,7 @@ class FalconInterface:
         prev, self._last_handle = self._last_handle, handle.copy()
         if (
             prev is not None
-            and np.linalg.norm(handle - prev) < c.rest_speed_m_s * c.sample_period_s
+            and math.hypot(*(handle - prev).tolist()) < c.rest_speed_m_s * c.sample_period_s
         ):
             self._rest_s += c.sample_period_s
         else:
@@ -487,7 +491,8 @@ class FalconInterface:
         if self._locked_axis is not None:
             off_line = handle - self._lock_handle
             off_line[self._locked_axis] = 0.0
-            if np.linalg.norm(off_line) > c.unlock_travel_m or self._rest_s >= c.rest_unlock_s:
+            broke_away = math.hypot(*off_line.tolist()) > c.unlock_travel_m
+            if broke_away or self._rest_s >= c.rest_unlock_s:
                 # The operator breaks away or the motion is over: hold, then predict again.
                 self._anchor(handle)
                 return
