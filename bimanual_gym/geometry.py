@@ -58,6 +58,23 @@ def quat_to_rotvec(quat_wxyz: np.ndarray) -> np.ndarray:
     return rotvec
 
 
+def rotvec_between(
+    quat_wxyz: np.ndarray, from_wxyz: np.ndarray, out: np.ndarray | None = None, dt: float = 1.0
+) -> np.ndarray:
+    """Rotation vector [rad] of q ⊗ q_from⁻¹ (the rotation taking ``from`` to ``quat``, world
+    frame), the short way round, divided by ``dt`` (an angular velocity when ``dt`` is the time
+    between them); written into ``out`` (3,) when given. MuJoCo's quaternion calls: this runs
+    in control loops and per-step metrics."""
+    inverse, dq = np.empty(4), np.empty(4)
+    mujoco.mju_negQuat(inverse, np.asarray(from_wxyz, dtype=float))
+    mujoco.mju_mulQuat(dq, np.asarray(quat_wxyz, dtype=float), inverse)
+    if dq[0] < 0.0:  # mju_quat2Vel does not pick the short way for w < 0
+        np.negative(dq, out=dq)
+    out = np.empty(3) if out is None else out
+    mujoco.mju_quat2Vel(out, dq, dt)
+    return out
+
+
 def rotvec_to_quat(rotvec: np.ndarray) -> np.ndarray:
     """Unit quaternion (wxyz) of a rotation vector [rad]."""
     angle = float(np.linalg.norm(rotvec))

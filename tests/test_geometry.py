@@ -18,6 +18,7 @@ from bimanual_gym.geometry import (
     rot_x,
     rot_y,
     rot_z,
+    rotvec_between,
     rotvec_to_quat,
     skew,
 )
@@ -239,3 +240,16 @@ def test_adjoint_inverse_is_the_adjoint_of_the_inverse_pose():
 
 def test_adjoint_of_identity_pose_is_identity():
     np.testing.assert_array_equal(adjoint(np.eye(3), np.zeros(3)), np.eye(6))
+
+
+def test_rotvec_between_is_the_short_world_frame_turn() -> None:
+    start = axis_angle_to_quat([1.0, 0.0, 0.0], 0.4)
+    turn = axis_angle_to_quat([0.0, 0.0, 1.0], 0.3)
+    end = quat_mul(turn, start)  # turned 0.3 rad about world z
+    np.testing.assert_allclose(rotvec_between(end, start), [0.0, 0.0, 0.3], atol=1e-12)
+    np.testing.assert_allclose(rotvec_between(end, start, dt=0.02), [0.0, 0.0, 15.0], atol=1e-9)
+    # -q is the same rotation: still the short way, not 2π - 0.3 the other way round.
+    np.testing.assert_allclose(rotvec_between(-end, start), [0.0, 0.0, 0.3], atol=1e-12)
+    out = np.zeros(6)
+    assert rotvec_between(start, end, out=out[3:]) is not None
+    np.testing.assert_allclose(out, [0.0, 0.0, 0.0, 0.0, 0.0, -0.3], atol=1e-12)

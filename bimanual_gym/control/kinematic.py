@@ -43,6 +43,7 @@ import mujoco
 import numpy as np
 
 from bimanual_gym.control.impedance import ArmHandles
+from bimanual_gym.geometry import rotvec_between
 from bimanual_gym.robots.baxter import BAXTER_JOINTS, BAXTER_VELOCITY_LIMITS_RAD_S
 
 
@@ -186,7 +187,6 @@ class KinematicPid:
         self._jjt = np.empty((6, 6))
         self._y = np.empty(6)
         self._quat = np.empty(4)
-        self._dq = np.empty(4)
         self.posture = {side: np.zeros(len(BAXTER_JOINTS)) for side in sides}
         self.period_s = 0.02
         self.reset_memory()
@@ -250,14 +250,9 @@ class KinematicPid:
         if ref.track_position:
             error[:3] = ref.pos - data.site_xpos[site]
         if ref.track_orientation:
-            # The rotation vector of q_d ⊗ q⁻¹, the short way round (MuJoCo's quaternion calls).
-            quat, dq = self._quat, self._dq
+            quat = self._quat
             mujoco.mju_mat2Quat(quat, data.site_xmat[site])
-            mujoco.mju_negQuat(quat, quat)
-            mujoco.mju_mulQuat(dq, np.asarray(ref.quat_wxyz, dtype=float), quat)
-            if dq[0] < 0.0:
-                np.negative(dq, out=dq)
-            mujoco.mju_quat2Vel(error[3:], dq, 1.0)
+            rotvec_between(ref.quat_wxyz, quat, out=error[3:])
         key = (ref.track_position, ref.track_orientation)
         twist = self._kp[side] * error + self._kd[side] * self._derivative(side, error, key)
         jac, j, jjt, y = self._jac, self._arm_jac, self._jjt, self._y

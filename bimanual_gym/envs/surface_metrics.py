@@ -45,10 +45,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
-from bimanual_gym.geometry import quat_conj, quat_mul, quat_to_rotvec
+from bimanual_gym.geometry import rotvec_between
 from bimanual_gym.interface.haptic_devices import rpy_to_quat_wxyz
 
 # 003 §V: "the maximum time to carry out any task trial was set to t_max = 150 s".
@@ -177,12 +176,8 @@ def angular_velocity(t: np.ndarray, quat_wxyz: np.ndarray) -> tuple[np.ndarray, 
     """
     t = np.asarray(t, dtype=float)
     dt = t[1:] - t[:-1]
-    w = np.array([_rotvec_between(quat_wxyz[k - 1], quat_wxyz[k]) for k in range(1, len(t))])
+    w = np.array([rotvec_between(quat_wxyz[k], quat_wxyz[k - 1]) for k in range(1, len(t))])
     return 0.5 * (t[1:] + t[:-1]), w.reshape(-1, 3) / dt[:, None]
-
-
-def _rotvec_between(prev_wxyz: np.ndarray, quat_wxyz: np.ndarray) -> np.ndarray:
-    return quat_to_rotvec(quat_mul(quat_wxyz, quat_conj(prev_wxyz)))
 
 
 def second_derivative(t_mid: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -446,8 +441,6 @@ class SurfaceMetrics:
         self._target_pos = np.array(self.config.target_pos_m)
         self._target_pos_list = [float(v) for v in self.config.target_pos_m]
         self._target_quat = np.array(self.config.target_quat_wxyz)
-        self._dq = np.empty(4)
-        self._w = np.empty(3)
         self.pattern = None if pattern is None else np.asarray(pattern, dtype=bool)
         self.reset()
 
@@ -546,14 +539,7 @@ class SurfaceMetrics:
         dt = t - t0
         t_mid = 0.5 * (t + t0)
         v = [(p - p0) / dt for p, p0 in zip(pos, pos0, strict=True)]
-        # ω = rotvec(q ⊗ q0*) / dt, as _rotvec_between (MuJoCo's quaternion calls: C, no copies).
-        conj0 = self._dq.copy()
-        mujoco.mju_negQuat(conj0, quat0)
-        mujoco.mju_mulQuat(self._dq, quat, conj0)
-        if self._dq[0] < 0.0:
-            self._dq *= -1.0
-        mujoco.mju_quat2Vel(self._w, self._dq, dt)
-        w = self._w.tolist()
+        w = rotvec_between(quat, quat0, dt=dt).tolist()  # ω = rotvec(q ⊗ q0⁻¹) / dt
         m = self._max
         m["v"] = max(m["v"], math.hypot(*v))
         m["w"] = max(m["w"], math.hypot(*w))

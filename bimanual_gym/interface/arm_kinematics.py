@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bimanual_gym.geometry import mat_to_quat, quat_conj, quat_mul, quat_to_mat, quat_to_rotvec
+from bimanual_gym.geometry import mat_to_quat, quat_conj, quat_mul, quat_to_mat, rotvec_between
 
 SIDES = ("left", "right")
 SEGMENTS = ("upper_arm", "forearm", "hand")
@@ -377,8 +377,8 @@ def calibrate_mounting(
 def _heading_from_two_poses(segment: str, readings: list[tuple[np.ndarray, np.ndarray]]) -> float:
     """ψ with D_w = R_z(ψ) D_s R_z(ψ)⁻¹ (see :func:`calibrate_mounting`)."""
     (s1, w1), (s2, w2) = readings
-    r_w = quat_to_rotvec(quat_mul(w2, quat_conj(w1)))
-    r_s = quat_to_rotvec(quat_mul(s2, quat_conj(s1)))
+    r_w = rotvec_between(w2, w1)
+    r_s = rotvec_between(s2, s1)
     horizontal = math.hypot(r_w[0], r_w[1])
     if horizontal < _MIN_HORIZONTAL_TURN_RAD:
         raise ValueError(

@@ -5,6 +5,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from bimanual_gym.geometry import rotvec_between
+
 
 def solve_ik(
     model: mujoco.MjModel,
@@ -38,9 +40,7 @@ def solve_ik(
         err[:3] = pos - data.site_xpos[site_id]
         mujoco.mju_mat2Quat(site_quat, data.site_xmat[site_id])
         # Rotation error as the world-frame rotation vector taking the site to the target.
-        dq = np.zeros(4)
-        mujoco.mju_mulQuat(dq, quat_wxyz, np.array([site_quat[0], *-site_quat[1:]]))
-        mujoco.mju_quat2Vel(err[3:], dq if dq[0] >= 0 else -dq, 1.0)
+        rotvec_between(quat_wxyz, site_quat, out=err[3:])
         residual = float(np.linalg.norm(err))
         if residual < tol:
             break

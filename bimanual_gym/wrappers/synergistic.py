@@ -42,11 +42,10 @@ from bimanual_gym.channels import ChannelLayout, scalar
 from bimanual_gym.control.impedance import ArmTargets
 from bimanual_gym.geometry import (
     adjoint,
-    quat_conj,
     quat_mul,
     quat_to_mat,
-    quat_to_rotvec,
     rot_x,
+    rotvec_between,
     rotvec_to_quat,
 )
 from bimanual_gym.interface.gestures import Gesture
@@ -179,7 +178,7 @@ class SynergisticLayer:
         self._transfer = {
             side: (
                 last[side].pos - new[side].pos,
-                quat_to_rotvec(quat_mul(last[side].quat_wxyz, quat_conj(new[side].quat_wxyz))),
+                rotvec_between(last[side].quat_wxyz, new[side].quat_wxyz),
                 stiffness_matrix(last[side]) - stiffness_matrix(new[side]),
             )
             for side in new
