@@ -53,7 +53,7 @@ def _open_source(spec: str, args: argparse.Namespace | None = None):
             raise CliError(f"--source {kind}: needs a file, e.g. {kind}:session.{kind}")
         return inputs.RecordingSource(
             arg,
-            max_age_s=getattr(args, "max_age", inputs.recording.DEFAULT_MAX_AGE_S),
+            max_age_s=getattr(args, "max_age", inputs.source.DEFAULT_MAX_AGE_S),
             raw_emg=getattr(args, "raw_emg", False),
             ignore_unknown=getattr(args, "ignore_unknown_columns", False),
         )
@@ -271,7 +271,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from bimanual_gym.inputs.recording import DEFAULT_MAX_AGE_S
+    from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S
 
     parser = argparse.ArgumentParser(
         prog="bimanual-gym",

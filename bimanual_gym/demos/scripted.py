@@ -120,7 +120,8 @@ def make_env(
     if chosen.interface == "haptic":
         return chosen.wrap(gym.make(env_id, **make_kwargs))
     # The interface calibrated for the simulated subject, unless the caller brings one.
-    make_kwargs.setdefault("operator", ScriptedOperator(params, seed=0).myo_config())
+    if "operator" not in make_kwargs:
+        make_kwargs["operator"] = ScriptedOperator(params, seed=0).myo_config()
     env = gym.make(env_id, **make_kwargs)
     return chosen.wrap(env)
 

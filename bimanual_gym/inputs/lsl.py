@@ -47,7 +47,7 @@ import numpy as np
 
 from bimanual_gym._extras import require
 from bimanual_gym.channels import ChannelLayout
-from bimanual_gym.inputs.source import check_channel_names
+from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S, check_channel_names
 from bimanual_gym.interface.emg import MYO_SAMPLE_RATE_HZ, EmgFrontEnd, EmgFrontEndConfig
 from bimanual_gym.interface.myo_armbands import SEGMENTS, SIDES, myo_layout
 
@@ -193,7 +193,7 @@ class LslSource:
         layout: ChannelLayout | None = None,
         *,
         resolve_timeout_s: float = 5.0,
-        max_age_s: float = 0.25,
+        max_age_s: float = DEFAULT_MAX_AGE_S,
         allow_unmapped: bool = False,
         emg_config: EmgFrontEndConfig | None = None,
         buffer_s: float = 5.0,

@@ -48,14 +48,13 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from bimanual_gym.inputs.source import check_channel_names
+from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S, check_channel_names
 from bimanual_gym.interface.emg import EmgFrontEnd, EmgFrontEndConfig
 
 TIME_COLUMN = "time"
 _HOLD_TOL_S = 1e-9  # a sample stamped 1 ns after the operator instant still counts as on time
 _FORMATS = (".csv", ".npz")
-DEFAULT_MAX_AGE_S = 0.25  # a sample older than this is stale (LslSource's default too)
-EMG_RESTART_GAP_S = 0.25  # raw EMG resuming after a longer gap restarts its front end
+EMG_RESTART_GAP_S = DEFAULT_MAX_AGE_S  # raw EMG resuming later restarts its front end (as LSL)
 _VECTOR_AXES = ("w", "x", "y", "z")
 
 

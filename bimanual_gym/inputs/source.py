@@ -17,6 +17,10 @@ from typing import Any, Protocol, runtime_checkable
 import gymnasium as gym
 import numpy as np
 
+# A sample older than this [s] is stale: the channel is missing (NaN, the env's dropout), for
+# every source that holds samples between arrivals (LSL streams, recordings).
+DEFAULT_MAX_AGE_S = 0.25
+
 
 class ChannelNameError(ValueError):
     """Channel names that do not match the env's action names (the message lists them)."""
