@@ -12,8 +12,8 @@ from bimanual_gym.envs.box_tilt import BoxTilt, BoxTiltConfig
 from bimanual_gym.envs.teleop_env import Task, TeleopEnv
 from bimanual_gym.envs.whiteboard import Whiteboard, WhiteboardConfig, right_start
 from bimanual_gym.interface.haptic_devices import FalconConfig, OmniConfig
-from bimanual_gym.interface.haptic_teleop import HAPTIC_SAMPLE_PERIOD_S, HapticDevices
-from bimanual_gym.interface.myo_armbands import MYO_SAMPLE_PERIOD_S, MyoArmbands, MyoConfig
+from bimanual_gym.interface.haptic_teleop import HapticDevices
+from bimanual_gym.interface.myo_armbands import MyoArmbands, MyoConfig
 
 NAMESPACE = "bimanual_gym"
 # The tasks driven by 003's haptic devices (the others by 000's armbands).
@@ -147,31 +147,23 @@ def make_whiteboard_clean(
     )
 
 
-def _register(name: str, entry_point: str, time_limit_s: float, period_s: float) -> None:
+def _register(name: str, factory: str) -> None:
+    """No ``max_episode_steps``: the env truncates at its task's ``time_limit_s`` itself
+    (``TeleopEnv.max_episode_steps``), so a task config's limit is the one that holds."""
     env_id = f"{NAMESPACE}/{name}-v0"
     if env_id not in gym.registry:
-        gym.register(
-            env_id, entry_point=entry_point, max_episode_steps=round(time_limit_s / period_s)
-        )
+        gym.register(env_id, entry_point=f"bimanual_gym.envs:{factory}")
 
 
-for _name, _factory, _config in (
-    ("BoxPickPlace", "make_box_pick_place", BoxPickPlaceConfig),
-    ("BoxRotate", "make_box_rotate", BoxRotateConfig),
-    ("BoxTilt", "make_box_tilt", BoxTiltConfig),
+for _name, _factory in (
+    ("BoxPickPlace", "make_box_pick_place"),
+    ("BoxRotate", "make_box_rotate"),
+    ("BoxTilt", "make_box_tilt"),
+    ("WhiteboardPose", "make_whiteboard_pose"),
+    ("WhiteboardWipe", "make_whiteboard_wipe"),
+    ("WhiteboardClean", "make_whiteboard_clean"),
 ):
-    _register(_name, f"bimanual_gym.envs:{_factory}", _config().time_limit_s, MYO_SAMPLE_PERIOD_S)
-for _name, _factory, _subtasks in (
-    ("WhiteboardPose", "make_whiteboard_pose", ("pose",)),
-    ("WhiteboardWipe", "make_whiteboard_wipe", ("wipe",)),
-    ("WhiteboardClean", "make_whiteboard_clean", ("pose", "wipe")),
-):
-    _register(
-        _name,
-        f"bimanual_gym.envs:{_factory}",
-        WhiteboardConfig(subtasks=_subtasks).time_limit_s,
-        HAPTIC_SAMPLE_PERIOD_S,
-    )
+    _register(_name, _factory)
 
 __all__ = [
     "BoxPickPlace",

@@ -171,6 +171,10 @@ class TeleopEnv(gym.Env):
         if not np.isclose(self.substeps * self.model.opt.timestep, self.dt):
             raise ValueError("the operator period must be a multiple of the physics timestep")
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
+        # The task's time limit truncates the episode here, not a registration default, so a
+        # task config's ``time_limit_s`` holds (gym.make's max_episode_steps may cut it shorter).
+        self.max_episode_steps = max(1, round(task.time_limit_s / self.dt))
+        self._elapsed_steps = 0
         task.bind(self.model)
         self.sides = robots.sides
         arm = robots.arm
@@ -279,6 +283,7 @@ class TeleopEnv(gym.Env):
             layer.reset()
         self._operator = {}
         self._targets = {}
+        self._elapsed_steps = 0
         self._feedback = self._render_feedback()
         return self._observe(), self._info(None, (), False)
 
@@ -303,10 +308,12 @@ class TeleopEnv(gym.Env):
         self._feedback = self._render_feedback()
         reward = float(sum(outcome.reward_terms.values()))
         terminated = bool(outcome.success or outcome.failure is not None or diverged)
+        self._elapsed_steps += 1
+        truncated = self._elapsed_steps >= self.max_episode_steps  # as gymnasium's TimeLimit
         info = self._info(outcome, faults, diverged)
         if self.render_mode == "human":
             self.render()
-        return self._observe(), reward, terminated, False, info
+        return self._observe(), reward, terminated, truncated, info
 
     def _render_feedback(self) -> np.ndarray:
         """The interface's feedback after the layers that shape it (e.g. haptic assistance,

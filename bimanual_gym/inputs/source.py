@@ -144,6 +144,8 @@ def drive(
         steps = source.n_steps
     elif env.spec is not None and env.spec.max_episode_steps is not None:
         steps = env.spec.max_episode_steps
+    elif getattr(u, "max_episode_steps", None) is not None:
+        steps = u.max_episode_steps  # the task's own time limit
     else:
         raise ValueError("the source is endless and the env has no time limit: pass seconds")
     paced = source.live if realtime is None else realtime
