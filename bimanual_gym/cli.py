@@ -51,6 +51,12 @@ def _open_source(spec: str, args: argparse.Namespace | None = None):
     if kind in ("csv", "npz"):
         if not arg:
             raise CliError(f"--source {kind}: needs a file, e.g. {kind}:session.{kind}")
+        _require_file(
+            Path(arg),
+            f"--source {spec}",
+            f"a {kind.upper()} channel recording (columns: time and the env's channel names; "
+            "docs/inputs.md)",
+        )
         return inputs.RecordingSource(
             arg,
             max_age_s=getattr(args, "max_age", inputs.source.DEFAULT_MAX_AGE_S),
@@ -92,6 +98,22 @@ def _collect_from_source(args: argparse.Namespace, env, source) -> int:
     return 0
 
 
+def _require_file(path: Path, option: str, expected: str) -> None:
+    """A file the user named must exist: say which and what it should have been."""
+    if not path.is_file():
+        what = "is a folder" if path.is_dir() else "does not exist"
+        raise CliError(f"{option}: {path} {what}; expected {expected}")
+
+
+def _require_recording(path: Path) -> None:
+    """``replay`` / ``inspect`` / ``export`` take a session folder (or an exported dataset)."""
+    if not path.exists():
+        raise CliError(
+            f"{path} does not exist; expected a session folder (with session.json, from "
+            "'bimanual-gym collect') or a LeRobot dataset exported by 'bimanual-gym export'"
+        )
+
+
 def _env_kwargs(path: Path | None, env_id: str) -> dict:
     """``--env-kwargs``: gym.make keyword arguments from a JSON file (see
     :func:`bimanual_gym.demos.serialize.save_env_kwargs`), checked against the env's factory."""
@@ -104,6 +126,12 @@ def _env_kwargs(path: Path | None, env_id: str) -> dict:
 
     from bimanual_gym.demos.serialize import load_env_kwargs
 
+    _require_file(
+        path,
+        "--env-kwargs",
+        "a JSON file of gym.make keyword arguments (written by "
+        "bimanual_gym.demos.serialize.save_env_kwargs)",
+    )
     try:
         kwargs = load_env_kwargs(path)
     except json.JSONDecodeError as exc:
@@ -192,6 +220,7 @@ def _collect(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     """Replay a session's or an exported dataset's episodes; exit 1 unless all are bit-exact."""
+    _require_recording(args.session)
     if (args.session / "meta" / "bimanual_gym.json").exists():
         from bimanual_gym.demos import lerobot_export
 
@@ -230,70 +259,68 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from bimanual_gym.demos import lerobot_export
 
-    path = lerobot_export.export_session(
-        args.session,
-        repo_id=args.repo_id,
-        root=args.root,
-        overwrite=args.overwrite,
-        float_dtype=args.dtype,
-    )
+    _require_recording(args.session)
+    try:
+        path = lerobot_export.export_session(
+            args.session,
+            repo_id=args.repo_id,
+            root=args.root,
+            overwrite=args.overwrite,
+            float_dtype=args.dtype,
+        )
+    except lerobot_export.DatasetExistsError as exc:
+        raise CliError(f"{exc.root} already exists: pass --overwrite to replace it") from None
     print(f"LeRobot dataset written to {path}")
     return 0
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
-    from bimanual_gym.demos.recording import episode_paths, load_episode, load_session
+    """Summarise a session or a dataset; ``--plot`` / ``--rerun`` write what to look at."""
+    from bimanual_gym.demos import views
 
-    session = load_session(args.session)
-    episodes = [load_episode(p) for p in episode_paths(args.session)]
-    frames = sum(e.steps for e in episodes)
-    successes = sum(bool(e.meta["success"]) for e in episodes)
-    print(f"session   {args.session}")
-    print(
-        f"env       {session['env']['id']}  wrappers: "
-        f"{[w['name'] for w in session['env']['wrappers']] or 'none'}"
-    )
-    print(f"fps       {session['fps']}  camera: {session['camera'] or 'none'}")
-    print(
-        f"channels  {len(session['action_names'])} action, "
-        f"{len(session['observation_names'])} observation"
-    )
-    print(
-        f"episodes  {len(episodes)}, {frames} frames, success rate {successes}/{len(episodes) or 1}"
-    )
-    for e in episodes:
-        print(
-            f"  {e.path.name}: seed {e.meta['seed']}, {e.steps} steps, "
-            f"{'success' if e.meta['success'] else e.meta['failure'] or 'not completed'}, "
-            f"ended by {e.meta['ended_by']}"
-        )
+    _require_recording(args.session)
+    recording = views.open_recording(args.session)
+    print(views.summary(recording))
+    if args.episode is not None and not 0 <= args.episode < len(recording):
+        raise CliError(f"episode {args.episode} not in {args.session} (0..{len(recording) - 1})")
+    indices = range(len(recording)) if args.episode is None else [args.episode]
+    if args.plot is not None:
+        for i in _progress(indices, len(indices), "plot"):
+            path = views.episode_figure(recording, i, args.plot / f"episode_{i:06d}.png")
+        print(f"figures   {len(indices)} in {args.plot} (last: {path.name})")
+    if args.rerun is not None:
+        path = views.write_rerun(recording, args.rerun, indices)
+        print(f"rerun     {path} (open it with: rerun {path})")
     return 0
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    """The usage examples as written, and every option's default in its help."""
 
 
 def build_parser() -> argparse.ArgumentParser:
     from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S
 
     parser = argparse.ArgumentParser(
-        prog="bimanual-gym",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        prog="bimanual-gym", description=__doc__, formatter_class=_HelpFormatter
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser(
         "collect",
+        formatter_class=_HelpFormatter,
         help="record scripted demonstrations into a session folder",
         description="Run the simulated operator and record every step. "
         "Appends to an existing session of the same env.",
     )
     p.add_argument("--env", default="bimanual_gym/BoxPickPlace-v0", help="env id")
-    p.add_argument("--episodes", type=int, default=5)
+    p.add_argument("--episodes", type=int, default=5, help="episodes to record")
     p.add_argument("--out", type=Path, required=True, help="session folder")
     p.add_argument(
         "--strategy",
         default=None,
-        help="armband tasks: dual-arm (default) or single-arm (000 §III); haptic-device tasks: "
-        "assisted (default) or unassisted (003 §IV-C)",
+        help="armband tasks: dual-arm or single-arm (000 §III); haptic-device tasks: "
+        "assisted or unassisted (003 §IV-C); none: the env's default (dual-arm, assisted)",
     )
     p.add_argument(
         "--source",
@@ -307,15 +334,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--seconds",
         type=float,
         default=None,
-        help="with a live --source: length of each episode (default: until the "
-        "source ends or the episode does)",
+        help="with a live --source: length of each episode [s] (none: until the source ends "
+        "or the episode does)",
     )
     p.add_argument(
         "--env-kwargs",
         type=Path,
         default=None,
         help="JSON file of gym.make keyword arguments, e.g. the subject's calibration "
-        "(operator=MyoConfig, written by bimanual_gym.demos.serialize.save_env_kwargs)",
+        "(operator=MyoConfig, written by bimanual_gym.demos.serialize.save_env_kwargs); none: "
+        "the env's defaults",
     )
     p.add_argument(
         "--raw-emg",
@@ -332,33 +360,39 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-age",
         type=float,
         default=DEFAULT_MAX_AGE_S,
-        help="csv/npz source: a channel's sample older than this [s] is missing (default "
-        f"{DEFAULT_MAX_AGE_S}; 0 passes every missing cell on as a dropout)",
+        help="csv/npz source: a channel's sample older than this [s] is missing (0 passes "
+        "every missing cell on as a dropout)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the first new episode")
-    p.add_argument("--camera", default=None, help="record this camera's frames (e.g. overview)")
-    p.add_argument("--width", type=int, default=128)
-    p.add_argument("--height", type=int, default=96)
+    p.add_argument(
+        "--camera",
+        default=None,
+        help="record this camera's frames (e.g. overview); none: no frames",
+    )
+    p.add_argument("--width", type=int, default=128, help="recorded camera width [px]")
+    p.add_argument("--height", type=int, default=96, help="recorded camera height [px]")
     p.set_defaults(func=cmd_collect)
 
     p = sub.add_parser(
         "replay",
+        formatter_class=_HelpFormatter,
         help="re-run recorded operator channels and compare",
         description="Replays each episode's recorded actions in a fresh env "
         "and checks that the trajectory is reproduced bit for bit. "
         "Takes a session folder or an exported LeRobot dataset.",
     )
     p.add_argument("session", type=Path, help="session folder or LeRobot dataset root")
-    p.add_argument("--episode", type=int, default=None, help="only this episode")
+    p.add_argument("--episode", type=int, default=None, help="only this episode (none: all)")
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser(
         "export",
+        formatter_class=_HelpFormatter,
         help="export a session to a LeRobot v3.0 dataset",
         description="Writes a LeRobot dataset through lerobot's own "
         "LeRobotDataset (needs the [lerobot] extra).",
     )
-    p.add_argument("session", type=Path)
+    p.add_argument("session", type=Path, help="session folder")
     p.add_argument("--root", type=Path, required=True, help="dataset folder to create")
     p.add_argument("--repo-id", default="local/bimanual_gym", help="LeRobot repo id")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
@@ -366,7 +400,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--dtype",
         choices=("float64", "float32"),
         default="float32",
-        help="float features: float32 (default, LeRobot's convention; the exact float64 "
+        help="float features: float32 (LeRobot's convention; the exact float64 "
         "operator channels are kept beside, so a replay from the dataset is still bit-exact) "
         "or float64 (every float feature lossless in the parquet files)",
     )
@@ -374,16 +408,46 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "inspect",
-        help="summarise a session",
-        description="Episodes, frames, success rate, channels.",
+        formatter_class=_HelpFormatter,
+        help="summarise a session or an exported dataset; plot it, open it in Rerun",
+        description="Episodes, frames, success rate, channels. --plot writes a figure per "
+        "episode (operator channels, stiffness, gestures or buttons, contact forces, the "
+        "task's state and reward over time); --rerun writes an .rrd recording for the Rerun "
+        "viewer (rerun FILE.rrd): channels as time series, the camera, the end effectors' "
+        "paths in 3-D, on one timeline. Takes a session folder or an exported LeRobot dataset.",
     )
-    p.add_argument("session", type=Path)
+    p.add_argument("session", type=Path, help="session folder or LeRobot dataset root")
+    p.add_argument(
+        "--plot",
+        type=Path,
+        default=None,
+        help="folder to write episode_NNNNNN.png into ([viz] extra); none: no figures",
+    )
+    p.add_argument(
+        "--rerun",
+        type=Path,
+        default=None,
+        help="write the episodes to this .rrd file ([viz] extra: rerun-sdk); none: no file",
+    )
+    p.add_argument(
+        "--episode", type=int, default=None, help="plot / log only this episode (none: all)"
+    )
     p.set_defaults(func=cmd_inspect)
     return parser
 
 
+def _message(exc: BaseException) -> str:
+    """One line for the user: an OSError names its file (``str`` of a bare ``open`` failure
+    reads ``[Errno 2] ...``, its ``args[0]`` just ``2``)."""
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    message = exc.args[0] if exc.args and isinstance(exc.args[0], str) else str(exc)
+    return message or type(exc).__name__
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from bimanual_gym.inputs.teleop import DeviceNotFoundError
+    from bimanual_gym.rendering import RenderingUnavailableError
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -391,9 +455,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--episodes must be >= 1")
     try:
         return args.func(args)
-    except (CliError, ValueError, OSError, ImportError, KeyError, DeviceNotFoundError) as exc:
-        message = exc.args[0] if exc.args else str(exc)
-        print(f"bimanual-gym: error: {message}", file=sys.stderr)
+    except (
+        CliError,
+        ValueError,
+        OSError,
+        ImportError,
+        KeyError,
+        DeviceNotFoundError,
+        RenderingUnavailableError,
+    ) as exc:
+        print(f"bimanual-gym: error: {_message(exc)}", file=sys.stderr)
         return 1
 
 

@@ -156,7 +156,7 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("bimanual-gym: error: unknown env") and "\n" not in err
     assert main(["inspect", str(tmp_path / "missing")]) == 1
-    assert "not a recorded session" in capsys.readouterr().err
+    assert "does not exist; expected a session folder" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["collect", "--episodes", "0", "--out", str(tmp_path)])
 

@@ -132,6 +132,7 @@ __all__ = [
     "METADATA_FILE",
     "ROBOT_TYPES",
     "TASK_DESCRIPTIONS",
+    "DatasetExistsError",
     "dataset_features",
     "episode_arrays",
     "episode_video",
@@ -303,11 +304,19 @@ def _fix_image_stats(root: Path, per_episode: dict[str, list[dict[str, np.ndarra
     write_stats(stats, root)
 
 
+class DatasetExistsError(FileExistsError):
+    """The export's ``root`` exists and ``overwrite`` was not given (the CLI names its flag)."""
+
+    def __init__(self, root: Path, how: str = "pass overwrite=True") -> None:
+        super().__init__(f"{root} already exists: {how} to replace it")
+        self.root = root
+
+
 def _refuse_existing(root: Path, overwrite: bool) -> None:
     if not root.exists():
         return
     if not overwrite:
-        raise FileExistsError(f"{root} already exists: pass overwrite=True to replace it")
+        raise DatasetExistsError(root)
     empty_folder = root.is_dir() and not any(root.iterdir())
     if not (empty_folder or (root / "meta" / "info.json").is_file()):
         raise FileExistsError(f"{root} exists and is not a LeRobot dataset: not replacing it")

@@ -40,6 +40,7 @@ import gymnasium as gym
 import numpy as np
 
 from bimanual_gym.demos import serialize
+from bimanual_gym.rendering import RenderQuality, make_renderer
 
 FORMAT_VERSION = 1
 SESSION_FILE = "session.json"
@@ -112,6 +113,7 @@ class SessionRecorder(gym.Wrapper):
         camera: str | None = None,
         width: int = 128,
         height: int = 96,
+        quality: RenderQuality | None = None,
     ) -> None:
         super().__init__(env)
         if env.spec is None:
@@ -134,13 +136,9 @@ class SessionRecorder(gym.Wrapper):
         self._open_session()
         self._renderer = None
         if camera is not None:
-            import mujoco
-
-            self._renderer = mujoco.Renderer(u.model, height=height, width=width)
-            # Recorded cameras render without shadows and reflections: on CPU (Mesa) rendering
-            # that is ~25x cheaper (15 ms instead of 0.36 s a frame at 128 x 96).
-            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+            # Small recorded cameras render without shadows, reflections and multisampling
+            # unless ``quality`` asks (rendering.RenderQuality: ~15x cheaper on a CPU).
+            self._renderer = make_renderer(u.model, height, width, quality)
         self._episode: dict[str, list] | None = None
         self._seed: int | None = None
 

@@ -24,6 +24,7 @@ from bimanual_gym.autonomy import AutonomyLayer
 from bimanual_gym.channels import ChannelLayout, quat, scalar, values, vec3
 from bimanual_gym.control.impedance import ArmHandles
 from bimanual_gym.envs.scene import build_scene
+from bimanual_gym.rendering import RenderQuality, make_renderer
 from bimanual_gym.robots.ik import solve_ik
 from bimanual_gym.robots.panda import ArmModel
 
@@ -155,6 +156,7 @@ class TeleopEnv(gym.Env):
         width: int = 320,
         height: int = 240,
         camera: str = "overview",
+        render_quality: RenderQuality | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -216,6 +218,7 @@ class TeleopEnv(gym.Env):
         self._viewer: Any = None
         self._render_size = (height, width)
         self._camera = camera
+        self._render_quality = render_quality
         self._instability_warnings = [  # live views of MuJoCo's counters
             self.data.warning[w]
             for w in (
@@ -421,11 +424,20 @@ class TeleopEnv(gym.Env):
                 self._viewer = viewer.launch_passive(self.model, self.data)
             self._viewer.sync()
             return None
+        renderer = self.renderer
+        renderer.update_scene(self.data, camera=self._camera)
+        return renderer.render()
+
+    @property
+    def renderer(self) -> mujoco.Renderer:
+        """The ``rgb_array`` renderer, created on first use (``bimanual_gym.rendering``: the
+        OpenGL backend, and below 640 x 480 no shadows, reflections or multisampling unless
+        ``render_quality`` asks; its scene flags can be changed with MuJoCo's own API,
+        ``env.unwrapped.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True``)."""
         if self._renderer is None:
             height, width = self._render_size
-            self._renderer = mujoco.Renderer(self.model, height=height, width=width)
-        self._renderer.update_scene(self.data, camera=self._camera)
-        return self._renderer.render()
+            self._renderer = make_renderer(self.model, height, width, self._render_quality)
+        return self._renderer
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from bimanual_gym.envs.surface_metrics import FORCE_BOUNDS_N
+from bimanual_gym.rendering import make_renderer
 
 RED, CYAN, BLUE, GREY = (220, 30, 30), (0, 190, 210), (30, 60, 220), (215, 215, 215)
 
@@ -69,7 +70,7 @@ class ForceGraphGui(gym.Wrapper):
         u = self.env.unwrapped
         height, width = self.size
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(u.model, height=height, width=width)
+            self._renderer = make_renderer(u.model, height, width)
         self._renderer.update_scene(u.data, camera=self.camera)
         return np.concatenate([self._renderer.render(), self.graph()], axis=1)
 
