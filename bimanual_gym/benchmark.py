@@ -16,6 +16,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from bimanual_gym.rendering import RenderQuality
+
 
 @dataclass(frozen=True)
 class BenchmarkResult:
@@ -83,12 +85,12 @@ def _physics_breakdown(data: mujoco.MjData) -> dict[str, float]:
     return {"total": total, **per_step, "other": total - sum(per_step.values())}
 
 
-def _make(env_id: str) -> gym.Env:
+def _make(env_id: str, **make_kwargs) -> gym.Env:
     """The env as its default simulated operator drives it (armbands calibrated, or the haptic
     devices with assistance)."""
     from bimanual_gym.demos.scripted import default_strategy, make_env
 
-    return make_env(env_id, None, default_strategy(env_id))
+    return make_env(env_id, None, default_strategy(env_id), **make_kwargs)
 
 
 def _record_actions(env_id: str, seed: int) -> list[np.ndarray]:
@@ -159,4 +161,141 @@ def benchmark(env_id: str = "bimanual_gym/BoxPickPlace-v0", seed: int = 0, repea
         ratio=float(np.median(ratios)),
         ratio_range=(min(ratios), max(ratios)),
         physics_breakdown=_physics_breakdown(raw),
+    )
+
+
+@dataclass(frozen=True)
+class CameraBenchmarkResult:
+    env_id: str
+    camera: str
+    height: int
+    width: int
+    frames: int  # frames timed per repeat
+    quality: RenderQuality  # what the env's renderer draws at this size
+    env_frame_s: float  # median wall time of env.render()
+    bare_frame_s: float  # median of a bare mujoco.Renderer with the same settings
+    mujoco_default_frame_s: float  # median of a bare mujoco.Renderer with MuJoCo's defaults
+    env_step_s: float  # median env step without rendering, for scale
+    ratio: float  # median over repeats of (median env frame / median bare frame)
+    ratio_range: tuple[float, float]
+
+    def table(self) -> str:
+        q = self.quality
+        drawn = ", ".join(
+            f"{name} {'on' if on else 'off'}"
+            for name, on in (("shadows", q.shadows), ("reflections", q.reflections))
+        )
+        samples = "model's" if q.multisamples is None else str(q.multisamples)
+        rows = [
+            ("env / camera", f"{self.env_id} / {self.camera} {self.width} x {self.height}"),
+            ("render quality", f"{drawn}, multisamples {samples}"),
+            ("frames timed", f"{self.frames} per repeat, states along a scripted episode"),
+            ("env frame (env.render())", f"{self.env_frame_s * 1e3:.2f} ms"),
+            ("bare mujoco.Renderer, same", f"{self.bare_frame_s * 1e3:.2f} ms"),
+            (
+                "ratio env / bare",
+                f"{self.ratio:.3f}   (target <= 1.1; repeats "
+                f"{self.ratio_range[0]:.3f}-{self.ratio_range[1]:.3f})",
+            ),
+            (
+                "bare, MuJoCo's defaults",
+                f"{self.mujoco_default_frame_s * 1e3:.2f} ms  (shadows, reflections, the "
+                f"model's multisampling: {self.mujoco_default_frame_s / self.env_frame_s:.1f}x "
+                "the env's frame)",
+            ),
+            (
+                "env step, no camera",
+                f"{self.env_step_s * 1e3:.2f} ms  (a recorded frame adds "
+                f"{self.env_frame_s / self.env_step_s:.1f}x a step)",
+            ),
+        ]
+        width = max(len(k) for k, _ in rows)
+        return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def _bare_renderer(
+    model: mujoco.MjModel, height: int, width: int, quality: RenderQuality | None
+) -> mujoco.Renderer:
+    """A ``mujoco.Renderer`` set up by hand, independently of ``rendering.make_renderer``:
+    ``quality`` None leaves MuJoCo's defaults."""
+    samples = model.vis.quality.offsamples
+    if quality is not None and quality.multisamples is not None:
+        model.vis.quality.offsamples = quality.multisamples
+    renderer = mujoco.Renderer(model, height=height, width=width)
+    model.vis.quality.offsamples = samples
+    if quality is not None:
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = quality.shadows
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = quality.reflections
+    return renderer
+
+
+def camera_benchmark(
+    env_id: str = "bimanual_gym/BoxPickPlace-v0",
+    width: int = 128,
+    height: int = 96,
+    seed: int = 0,
+    repeats: int = 5,
+    frames: int = 40,
+    quality: RenderQuality | None = None,
+) -> CameraBenchmarkResult:
+    """Time the env's camera frame against a bare ``mujoco.Renderer`` of the same scene, size
+    and settings, in pairs on the same states (``frames`` states spread along a scripted
+    episode, ``repeats`` times): the ratio is what the env adds to MuJoCo's own rendering. A
+    bare renderer with MuJoCo's defaults is timed on the same states in the first repeat, to
+    show what the env's default :class:`RenderQuality` saves."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
+    actions = _record_actions(env_id, seed)
+    env = _make(env_id, render_mode="rgb_array", width=width, height=height)
+    u = env.unwrapped
+    if quality is not None:
+        u.render_quality = quality  # read when the env's renderer is created, below
+    quality = u.render_quality or RenderQuality.default_for(height, width)
+    camera = u.camera
+    bare = _bare_renderer(u.model, height, width, quality)
+    default = _bare_renderer(u.model, height, width, None)
+    at = set(np.linspace(0, len(actions) - 1, min(frames, len(actions))).round().astype(int))
+    clock = time.perf_counter
+    env_times, bare_times, default_times, step_times, ratios = [], [], [], [], []
+    for repeat in range(repeats):
+        env.reset(seed=seed)
+        env.render()  # the renderer exists before the first timed frame
+        env_pass, bare_pass = [], []
+        for k, action in enumerate(actions):
+            t0 = clock()
+            env.step(action)
+            step_times.append(clock() - t0)
+            if k not in at:
+                continue
+            t0 = clock()
+            env.render()
+            env_pass.append(clock() - t0)
+            t0 = clock()
+            bare.update_scene(u.data, camera=camera)
+            bare.render()
+            bare_pass.append(clock() - t0)
+            if repeat == 0:
+                t0 = clock()
+                default.update_scene(u.data, camera=camera)
+                default.render()
+                default_times.append(clock() - t0)
+        env_times += env_pass
+        bare_times += bare_pass
+        ratios.append(float(np.median(env_pass) / np.median(bare_pass)))
+    bare.close()
+    default.close()
+    env.close()
+    return CameraBenchmarkResult(
+        env_id=env_id,
+        camera=camera,
+        height=height,
+        width=width,
+        frames=len(at),
+        quality=quality,
+        env_frame_s=float(np.median(env_times)),
+        bare_frame_s=float(np.median(bare_times)),
+        mujoco_default_frame_s=float(np.median(default_times)),
+        env_step_s=float(np.median(step_times)),
+        ratio=float(np.median(ratios)),
+        ratio_range=(min(ratios), max(ratios)),
     )

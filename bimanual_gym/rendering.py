@@ -8,7 +8,7 @@ bimanual_gym`` calls :func:`configure` before anything imports ``mujoco``:
 - a ``MUJOCO_GL`` the user set is kept (``PYOPENGL_PLATFORM`` is set to match when unset);
 - with a display (``DISPLAY`` / ``WAYLAND_DISPLAY``), or off Linux, MuJoCo's default stays;
 - otherwise EGL, then OSMesa, is probed through ``ctypes`` (the library loads and a display /
-  context can be created; no OpenGL state is left behind, ~35 ms) and the first that works is
+  context can be created, ~35 ms; no OpenGL context is made) and the first that works is
   written to ``MUJOCO_GL`` and ``PYOPENGL_PLATFORM``.
 
 When ``mujoco`` was imported before ``bimanual_gym`` (so it already settled on GLFW), the
@@ -97,15 +97,15 @@ def _probe_egl() -> None:
         ctypes.c_void_p, ctypes.c_uint, ctypes.c_void_p, ctypes.c_void_p
     )(display_of)
     lib.eglInitialize.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-    lib.eglTerminate.argtypes = [ctypes.c_void_p]
     devices, count = (ctypes.c_void_p * 16)(), ctypes.c_int()
     if not query_devices(16, devices, ctypes.byref(count)) or count.value == 0:
         raise RuntimeError("no EGL device")
     egl_platform_device_ext = 0x313F
     for i in range(count.value):
         display = get_display(egl_platform_device_ext, devices[i], None)
+        # Left initialised: a device display is one per process, and terminating it would
+        # break a context MuJoCo already made on it (initialising twice is allowed).
         if display and lib.eglInitialize(display, None, None):
-            lib.eglTerminate(display)
             return
     raise RuntimeError(f"none of {count.value} EGL device(s) initialises")
 
@@ -159,10 +159,13 @@ def choose_backend(
     return GlChoice(None, "probed", tuple(failures))
 
 
-def configure(environ: MutableMapping[str, str] = os.environ) -> GlChoice:
+def configure(
+    environ: MutableMapping[str, str] = os.environ,
+    probes: Mapping[str, Callable[[], None]] = PROBES,
+) -> GlChoice:
     """Choose the backend and write it to ``MUJOCO_GL`` / ``PYOPENGL_PLATFORM`` (module
     docstring). Called by ``import bimanual_gym``; a user's own ``MUJOCO_GL`` is kept."""
-    choice = choose_backend(environ)
+    choice = choose_backend(environ, probes=probes)
     if choice.source == "user" and choice.backend not in (*MUJOCO_GL_VALUES, *MUJOCO_GL_OFF):
         # MuJoCo refuses it when imported (a RuntimeError from inside its import): say it here.
         raise RenderingUnavailableError(

@@ -81,9 +81,12 @@ def test_no_backend_is_one_line_with_the_fix():
 
 def test_configure_writes_both_variables_and_keeps_the_users():
     environ: dict[str, str] = {}
-    choice = rendering.configure(environ)
-    if choice.backend:
-        assert environ == {"MUJOCO_GL": choice.backend, "PYOPENGL_PLATFORM": choice.backend}
+    choice = rendering.configure(environ, {"egl": _fails("no libEGL"), "osmesa": _ok})
+    assert choice.backend == "osmesa"
+    assert environ == {"MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"}
+    nothing: dict[str, str] = {}
+    rendering.configure(nothing, {"egl": _fails("no"), "osmesa": _fails("no")})
+    assert nothing == {}  # MuJoCo's default stays; rendering then fails with the fix
     mine = {"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
     rendering.configure(mine)
     assert mine == {"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}

@@ -217,8 +217,10 @@ class TeleopEnv(gym.Env):
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
         self._render_size = (height, width)
-        self._camera = camera
-        self._render_quality = render_quality
+        self.camera = camera  # what render() shows
+        # What the rgb_array renderer draws (rendering.RenderQuality; None: by frame size), read
+        # when the renderer is created, on the first render().
+        self.render_quality = render_quality
         self._instability_warnings = [  # live views of MuJoCo's counters
             self.data.warning[w]
             for w in (
@@ -425,7 +427,7 @@ class TeleopEnv(gym.Env):
             self._viewer.sync()
             return None
         renderer = self.renderer
-        renderer.update_scene(self.data, camera=self._camera)
+        renderer.update_scene(self.data, camera=self.camera)
         return renderer.render()
 
     @property
@@ -436,7 +438,7 @@ class TeleopEnv(gym.Env):
         ``env.unwrapped.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True``)."""
         if self._renderer is None:
             height, width = self._render_size
-            self._renderer = make_renderer(self.model, height, width, self._render_quality)
+            self._renderer = make_renderer(self.model, height, width, self.render_quality)
         return self._renderer
 
     def close(self) -> None:
