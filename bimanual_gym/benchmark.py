@@ -52,10 +52,10 @@ class BenchmarkResult:
             ("raw mj_step x substeps", f"{self.raw_step_s * 1e6:.0f} us"),
             (
                 "ratio env / raw",
-                f"{self.ratio:.3f}   (target <= 1.3; repeats "
+                f"{self.ratio:.3f}   (target <= 1.2, docs/architecture.md; repeats "
                 f"{self.ratio_range[0]:.3f}-{self.ratio_range[1]:.3f})",
             ),
-            ("real-time factor", f"{self.real_time_factor:.1f}x   (target >= 40x)"),
+            ("real-time factor", f"{self.real_time_factor:.1f}x"),
             ("raw physics real-time factor", f"{self.raw_real_time_factor:.1f}x"),
             (
                 "one raw mj_step (MuJoCo timers)",

@@ -1,4 +1,5 @@
-"""Env steps/s, real-time factor and env/raw-MuJoCo cost ratio (targets in DESIGN.md)."""
+"""Env steps/s, real-time factor and env/raw-MuJoCo cost ratio (target: env step <= 1.2x the raw
+mj_step x substeps from the same states, docs/architecture.md "Performance targets")."""
 
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
-"""Bad operator input at the env level (DESIGN.md "Contracts every env keeps").
+"""Bad operator input at the env level (docs/architecture.md, "What every env keeps").
 
-"Bad input never crashes and never blows up the simulation: non-finite, out-of-range or
+Bad input never crashes and never blows up the simulation: non-finite, out-of-range or
 degenerate channels (NaN, zero quaternion, EMG spikes) are treated as a sensor dropout (hold the
-last valid value, flag it)". The per-channel rules are in the docstring of
+last valid value, flag it; README "Bad input"). The per-channel rules are in the docstring of
 bimanual_gym.interface.myo_armbands: an IMU quaternion is one reading, so a bad component makes
 all 4 channels of that quaternion a dropout; each EMG channel is judged on its own.
 """

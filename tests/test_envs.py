@@ -1,4 +1,4 @@
-"""Contracts every registered env keeps (../shared/DESIGN.md "Contracts every env keeps")."""
+"""Contracts every registered env keeps (docs/architecture.md, "What every env keeps")."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ def test_sb3_check_env(env_id):
     env = gym.make(env_id)
     with warnings.catch_warnings():
         # SB3 advises a normalised [-1, 1] action space; ours is the operator's channel ranges
-        # by design (DESIGN.md: learning-friendly forms are wrappers).
+        # by design (docs/architecture.md: learning-friendly forms are wrappers).
         warnings.filterwarnings("ignore", message=".*symmetric and normalized.*")
         warnings.filterwarnings("ignore", message=".*action space.*")
         sb3_env_checker.check_env(env.unwrapped, warn=True)

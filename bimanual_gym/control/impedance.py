@@ -2,7 +2,7 @@
 
     tau = J^T (K x~ + D x~') + g + tau_null                                    (000 eq. 8)
 
-How it is built (DESIGN.md "Robot control: do it natively"): per arm, six ``general`` actuators
+How it is built (docs/architecture.md, "Data flow of one step"): per arm, six ``general`` actuators
 with ``site`` transmission from the end-effector site to a mocap "target" frame (``refsite``).
 Such an actuator's length is ``gear . x`` where ``x`` is the end-effector displacement from the
 target — translation expressed in the target frame, then the rotation vector — and with

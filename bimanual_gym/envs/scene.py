@@ -18,7 +18,7 @@ class RobotsBuilder(Protocol):
     def build(self, spec: mujoco.MjSpec) -> None: ...
 
 
-# Physics at 1 kHz: the Panda's (and Justin's) torque control loop rate (DESIGN.md "Timing").
+# Physics at 1 kHz: the Panda's (and Justin's) torque control loop rate (docs/architecture.md).
 PHYSICS_TIMESTEP_S = 0.001
 
 

@@ -1,6 +1,6 @@
 """The one env class: a task, its robots and their controller, an operator interface, composed.
 
-Data flow of one step (DESIGN.md):
+Data flow of one step (docs/architecture.md):
 
     action (operator channels) → interface.decode → operator state per arm
       → autonomy chain (first layer: the interface's direct mapping, e.g. IndependentDualArm,

@@ -49,7 +49,7 @@ from bimanual_gym.interface.stiffness import calibrate_a_max, stiffness_index
 SIDES = ("left", "right")
 SEGMENTS = ("upper_arm", "forearm", "hand")
 EMG_CHANNELS = 8  # one Myo armband
-# Myo IMU rate: "Operator channels arrive at the sensor rate (Myo IMU 50 Hz)" (DESIGN.md).
+# Myo IMU rate, 50 Hz: the operator channels arrive at the sensor rate (docs/architecture.md).
 MYO_SAMPLE_PERIOD_S = 0.02
 # Nominal user without calibration: each upper-arm channel's envelope at maximal co-contraction
 # is 0.5 of full scale, so a_max = 8 x 0.5 (eq. 2). Real users: ArmCalibration.from_recordings.
