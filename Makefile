@@ -10,16 +10,24 @@ PYTHON ?= python3
 SPEC_HASH := $(shell cat pyproject.toml constraints.txt | sha256sum | cut -c1-16)
 VENV ?= $(HOME)/.cache/bimanual_gym/venv-$(SPEC_HASH)
 BIN := $(VENV)/bin
-export MUJOCO_GL ?= egl
-export PYOPENGL_PLATFORM ?= egl
+# No MUJOCO_GL here: without a display, import bimanual_gym picks EGL or OSMesa itself (a
+# MUJOCO_GL set by the caller is kept).
 
 .PHONY: setup demo test lint benchmark clean-venv
 
+# The first build says what it does and shows pip's progress (a line per package collected and
+# downloaded, a bar on a terminal); later runs find the environment and skip this.
 $(VENV)/.deps-installed: pyproject.toml constraints.txt
+	@echo "bimanual_gym: building the dependency environment in $(VENV)"
+	@echo "  (core + [dev]: tests, lerobot with a CUDA build of torch, LSL, gamepad; about 8.5 GB,"
+	@echo "  usually 5 minutes, longer on a slow connection; done once, reused by every clone"
+	@echo "  until pyproject.toml or constraints.txt change)"
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip setuptools wheel
+	@echo "bimanual_gym: installing the dependencies (pip's progress follows)"
 	$(BIN)/python scripts/list_requirements.py dev | \
-		$(BIN)/python -m pip install --quiet -c constraints.txt -r /dev/stdin
+		$(BIN)/python -m pip install -c constraints.txt -r /dev/stdin
+	@echo "bimanual_gym: dependency environment ready"
 	touch $@
 
 setup: $(VENV)/.deps-installed
