@@ -295,7 +295,13 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 class _HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
-    """The usage examples as written, and every option's default in its help."""
+    """The usage examples as written, and every optional option's default in its help."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.required or not action.option_strings or action.default is argparse.SUPPRESS:
+            return action.help or ""
+        default = "none" if action.default is None else "%(default)s"
+        return f"{action.help} (default: {default})"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -410,11 +416,11 @@ def build_parser() -> argparse.ArgumentParser:
         "inspect",
         formatter_class=_HelpFormatter,
         help="summarise a session or an exported dataset; plot it, open it in Rerun",
-        description="Episodes, frames, success rate, channels. --plot writes a figure per "
-        "episode (operator channels, stiffness, gestures or buttons, contact forces, the "
-        "task's state and reward over time); --rerun writes an .rrd recording for the Rerun "
-        "viewer (rerun FILE.rrd): channels as time series, the camera, the end effectors' "
-        "paths in 3-D, on one timeline. Takes a session folder or an exported LeRobot dataset.",
+        description="Episodes, frames, success rate, channels. Takes a session folder or an\n"
+        "exported LeRobot dataset. --plot writes a figure per episode (operator channels,\n"
+        "stiffness, gestures or buttons, contact forces, the task's state and the reward over\n"
+        "time); --rerun writes an .rrd recording for the Rerun viewer (rerun FILE.rrd): the\n"
+        "channels as time series, the camera, the end effectors' paths in 3-D, one timeline.",
     )
     p.add_argument("session", type=Path, help="session folder or LeRobot dataset root")
     p.add_argument(

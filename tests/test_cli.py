@@ -73,6 +73,9 @@ def test_every_option_has_a_help_text_and_shows_its_default():
                 continue
             assert action.help, f"{name} {action.dest} has no help text"
             if action.option_strings and not action.required:
-                assert f"(default: {action.default})" in " ".join(text.split()), (
+                default = "none" if action.default is None else action.default
+                assert f"(default: {default})" in " ".join(text.split()), (
                     f"{name} {action.option_strings[0]} does not show its default"
                 )
+            elif action.required:
+                assert "(default:" not in action.help, f"{name} {action.dest}: required"

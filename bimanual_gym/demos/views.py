@@ -282,8 +282,12 @@ def episode_figure(recording: Recording, index: int, path: str | os.PathLike) ->
                 ax.plot(t, line.values, label=line.label, lw=1.0)
         ax.set_title(title, loc="left", fontsize=9)
         ax.grid(alpha=0.3)
-        if len(lines) <= 12:
-            ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+        ax.legend(
+            fontsize=6 if len(lines) <= 12 else 5,
+            ncol=1 if len(lines) <= 12 else 2,
+            loc="upper left",
+            bbox_to_anchor=(1.0, 1.0),
+        )
     axes[-1, 0].set_xlabel("time [s]")
     meta = recording.episodes_meta[index]
     fig.suptitle(f"{recording.session['env']['id']}  episode {index} (seed {meta['seed']})")
