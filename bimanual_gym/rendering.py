@@ -30,6 +30,7 @@ import ctypes.util
 import os
 import platform
 import sys
+import warnings
 from collections.abc import Callable, Mapping, MutableMapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -261,20 +262,32 @@ def make_renderer(
     samples = model.vis.quality.offsamples
     if quality.multisamples is not None:
         model.vis.quality.offsamples = quality.multisamples
-    try:
-        renderer = mujoco.Renderer(model, height=height, width=width)
-    except ValueError:  # a frame larger than the model's offscreen buffer: MuJoCo says so
-        raise
-    except Exception as exc:  # the backends fail with FatalError, GLError, ImportError, ...
+    # A failing backend may warn first (GLFW: "the DISPLAY environment variable is missing"):
+    # held back, that warning becomes the error's reason; after a success it is passed on.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            renderer = mujoco.Renderer(model, height=height, width=width)
+        except ValueError:  # a frame larger than the model's offscreen buffer: MuJoCo says so
+            raise
+        except Exception as exc:  # the backends fail with FatalError, GLError, ImportError...
+            failure = exc
+        else:
+            failure = None
+        finally:
+            model.vis.quality.offsamples = samples  # only the renderer's context reads it
+    if failure is None:
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    else:
         backend = os.environ.get("MUJOCO_GL") or "glfw"
-        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        first = [str(w.message) for w in caught] + [str(failure).strip(), type(failure).__name__]
+        reason = next(line for text in first for line in text.splitlines() if line.strip())
         reason = reason if len(reason) <= 120 else reason[:117] + "..."
         fix = FIX_USER if bimanual_gym.GL.source == "user" else FIX
         raise RenderingUnavailableError(
             f"cannot render with MUJOCO_GL={backend} ({reason}): {fix}"
-        ) from exc
-    finally:
-        model.vis.quality.offsamples = samples  # only the renderer's context reads it
+        ) from failure
     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = quality.shadows
     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = quality.reflections
     return renderer

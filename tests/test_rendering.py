@@ -104,18 +104,26 @@ def test_renders_with_no_display_and_no_mujoco_gl(mujoco_first):
     assert backend == "egl" and float(std) > 1.0  # a picture, not a blank frame
 
 
-@pytest.mark.skipif(_works("osmesa"), reason="OSMesa works here")
-def test_an_impossible_backend_is_one_line_from_the_cli(tmp_path):
+@pytest.mark.parametrize(
+    "backend",
+    [
+        "glfw",  # no display
+        pytest.param(
+            "osmesa", marks=pytest.mark.skipif(_works("osmesa"), reason="OSMesa works here")
+        ),
+    ],
+)
+def test_an_impossible_backend_is_one_line_from_the_cli(tmp_path, backend):
     code = (
         "import sys\nfrom bimanual_gym.cli import main\n"
         f"sys.exit(main(['collect', '--episodes', '1', '--out', {str(tmp_path / 's')!r},"
         " '--camera', 'overview']))\n"
     )
-    result = _run(code, MUJOCO_GL="osmesa")
+    result = _run(code, MUJOCO_GL=backend)
     assert result.returncode == 1
-    lines = [line for line in result.stderr.splitlines() if line.startswith("bimanual-gym")]
-    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
-    assert "MUJOCO_GL=osmesa" in lines[0] and "unset MUJOCO_GL" in lines[0]
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("bimanual-gym: error: "), result.stderr
+    assert f"MUJOCO_GL={backend}" in lines[0] and "unset MUJOCO_GL" in lines[0]
     assert not (tmp_path / "s").exists()
 
 
