@@ -4,6 +4,7 @@ bimanual-gym collect --episodes 5 --out sessions/pick        scripted demonstrat
 bimanual-gym replay sessions/pick --episode 0                 re-run, check it is exact
 bimanual-gym export sessions/pick --root datasets/pick        LeRobot v3.0 dataset
 bimanual-gym inspect sessions/pick                            what a session holds
+bimanual-gym inspect datasets/pick --plot plots --rerun pick.rrd   figures, a Rerun file
 """
 
 from __future__ import annotations
@@ -284,6 +285,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     if args.episode is not None and not 0 <= args.episode < len(recording):
         raise CliError(f"episode {args.episode} not in {args.session} (0..{len(recording) - 1})")
     indices = range(len(recording)) if args.episode is None else [args.episode]
+    if not indices and (args.plot is not None or args.rerun is not None):
+        raise CliError(f"no episodes in {args.session}: nothing to plot or log")
     if args.plot is not None:
         for i in _progress(indices, len(indices), "plot"):
             path = views.episode_figure(recording, i, args.plot / f"episode_{i:06d}.png")

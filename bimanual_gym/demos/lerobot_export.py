@@ -307,8 +307,8 @@ def _fix_image_stats(root: Path, per_episode: dict[str, list[dict[str, np.ndarra
 class DatasetExistsError(FileExistsError):
     """The export's ``root`` exists and ``overwrite`` was not given (the CLI names its flag)."""
 
-    def __init__(self, root: Path, how: str = "pass overwrite=True") -> None:
-        super().__init__(f"{root} already exists: {how} to replace it")
+    def __init__(self, root: Path) -> None:
+        super().__init__(f"{root} already exists: pass overwrite=True to replace it")
         self.root = root
 
 
