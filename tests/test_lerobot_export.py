@@ -215,8 +215,8 @@ def test_export_without_camera_float64(plain_session, plain_export):
 
 def test_camera_names_become_feature_keys_lerobot_accepts():
     # MuJoCo names cameras of attached bodies with "/", LeRobot refuses "/" in feature names.
-    assert lx._camera_key({"name": "right/hand_camera"}) == "observation.images.right_hand_camera"
-    assert lx._camera_key({"name": CAMERA}) == VIDEO_KEY
+    assert lx.camera_key({"name": "right/hand_camera"}) == "observation.images.right_hand_camera"
+    assert lx.camera_key({"name": CAMERA}) == VIDEO_KEY
 
 
 def test_task_and_robot_fallbacks():

@@ -133,6 +133,7 @@ __all__ = [
     "ROBOT_TYPES",
     "TASK_DESCRIPTIONS",
     "DatasetExistsError",
+    "camera_key",
     "dataset_features",
     "episode_arrays",
     "episode_video",
@@ -226,7 +227,7 @@ def dataset_features(
     }
     camera = session.get("camera")
     if camera is not None:
-        features[_camera_key(camera)] = {
+        features[camera_key(camera)] = {
             "dtype": "video",
             "shape": (camera["height"], camera["width"], 3),
             "names": ["height", "width", "channels"],
@@ -234,7 +235,8 @@ def dataset_features(
     return features
 
 
-def _camera_key(camera: dict[str, Any]) -> str:
+def camera_key(camera: dict[str, Any]) -> str:
+    """The feature key of a recorded camera (LeRobot refuses "/" in feature names)."""
     return f"observation.images.{camera['name'].replace('/', '_')}"
 
 

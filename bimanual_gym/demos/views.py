@@ -105,7 +105,7 @@ class Recording:
                 out["action"] = exact
             camera = self.session.get("camera")
             if frames and camera:
-                key = lerobot_export._camera_key(camera)
+                key = lerobot_export.camera_key(camera)
                 out["frames"] = lerobot_export.episode_video(self._dataset, index, key)
         out["reward"] = out["reward"].reshape(-1)
         return out
