@@ -186,9 +186,10 @@ class CameraBenchmarkResult:
             for name, on in (("shadows", q.shadows), ("reflections", q.reflections))
         )
         samples = "model's" if q.multisamples is None else str(q.multisamples)
+        facets = "model's" if q.slices_stacks is None else "{} x {}".format(*q.slices_stacks)
         rows = [
             ("env / camera", f"{self.env_id} / {self.camera} {self.width} x {self.height}"),
-            ("render quality", f"{drawn}, multisamples {samples}"),
+            ("render quality", f"{drawn}, multisamples {samples}, facets {facets}"),
             ("frames timed", f"{self.frames} per repeat, states along a scripted episode"),
             ("env frame (env.render())", f"{self.env_frame_s * 1e3:.2f} ms"),
             ("bare mujoco.Renderer, same", f"{self.bare_frame_s * 1e3:.2f} ms"),
@@ -200,8 +201,8 @@ class CameraBenchmarkResult:
             (
                 "bare, MuJoCo's defaults",
                 f"{self.mujoco_default_frame_s * 1e3:.2f} ms  (shadows, reflections, the "
-                f"model's multisampling: {self.mujoco_default_frame_s / self.env_frame_s:.1f}x "
-                "the env's frame)",
+                f"model's multisampling and facets: "
+                f"{self.mujoco_default_frame_s / self.env_frame_s:.1f}x the env's frame)",
             ),
             (
                 "env step, no camera",
@@ -218,11 +219,14 @@ def _bare_renderer(
 ) -> mujoco.Renderer:
     """A ``mujoco.Renderer`` set up by hand, independently of ``rendering.make_renderer``:
     ``quality`` None leaves MuJoCo's defaults."""
-    samples = model.vis.quality.offsamples
+    vis = model.vis.quality
+    saved = (vis.offsamples, vis.numslices, vis.numstacks)
     if quality is not None and quality.multisamples is not None:
-        model.vis.quality.offsamples = quality.multisamples
+        vis.offsamples = quality.multisamples
+    if quality is not None and quality.slices_stacks is not None:
+        vis.numslices, vis.numstacks = quality.slices_stacks
     renderer = mujoco.Renderer(model, height=height, width=width)
-    model.vis.quality.offsamples = samples
+    vis.offsamples, vis.numslices, vis.numstacks = saved
     if quality is not None:
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = quality.shadows
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = quality.reflections
@@ -240,9 +244,10 @@ def camera_benchmark(
 ) -> CameraBenchmarkResult:
     """Time the env's camera frame against a bare ``mujoco.Renderer`` of the same scene, size
     and settings, in pairs on the same states (``frames`` states spread along a scripted
-    episode, ``repeats`` times): the ratio is what the env adds to MuJoCo's own rendering. A
-    bare renderer with MuJoCo's defaults is timed on the same states in the first repeat, to
-    show what the env's default :class:`RenderQuality` saves."""
+    episode, ``repeats`` times; which of a pair goes first alternates): the ratio is what the
+    env adds to MuJoCo's own rendering. A bare renderer with MuJoCo's defaults is timed on the
+    same states in the first repeat, to show what the env's default :class:`RenderQuality`
+    saves."""
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     actions = _record_actions(env_id, seed)
@@ -267,13 +272,16 @@ def camera_benchmark(
             step_times.append(clock() - t0)
             if k not in at:
                 continue
-            t0 = clock()
-            env.render()
-            env_pass.append(clock() - t0)
-            t0 = clock()
-            bare.update_scene(u.data, camera=camera)
-            bare.render()
-            bare_pass.append(clock() - t0)
+
+            # Alternate which goes first: the second of a pair finds caches warm.
+            for first_env in (True, False) if len(env_pass) % 2 else (False, True):
+                t0 = clock()
+                if first_env:
+                    env.render()
+                else:
+                    bare.update_scene(u.data, camera=camera)
+                    bare.render()
+                (env_pass if first_env else bare_pass).append(clock() - t0)
             if repeat == 0:
                 t0 = clock()
                 default.update_scene(u.data, camera=camera)

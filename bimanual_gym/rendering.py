@@ -17,10 +17,10 @@ instead. When no backend works, rendering (never the import) fails with one line
 to fix it (:class:`RenderingUnavailableError`).
 
 Camera frames go through :func:`make_renderer` with a :class:`RenderQuality`: on a CPU
-renderer (Mesa's llvmpipe) shadows, reflections and 4x multisampling make up most of a small
-frame's cost (128 x 96: 125 ms with MuJoCo's defaults, 8.5 ms without, one run on the 2-core
-machine, ``scripts/benchmark_camera.py``), so frames smaller than 640 x 480 leave them out
-unless asked for (``RenderQuality.full()``).
+renderer (Mesa's llvmpipe) shadows, reflections, 4x multisampling and finely faceted round
+shapes make up most of a small frame's cost (128 x 96 BoxPickPlace: 245-262 ms with MuJoCo's
+defaults, 10-12 ms without, on the loaded 2-core machine, ``scripts/benchmark_camera.py``), so
+frames smaller than 640 x 480 leave them out unless asked for (``RenderQuality.full()``).
 """
 
 from __future__ import annotations
@@ -217,17 +217,29 @@ def _install_backend(choice: GlChoice) -> None:
 
 @dataclass(frozen=True)
 class RenderQuality:
-    """What a frame draws beyond the geometry: MuJoCo's shadow and reflection scene flags and
-    the offscreen buffer's multisampling (``model.vis.quality.offsamples`` while the renderer
-    is created; MuJoCo's default is the model's, 4)."""
+    """What a frame costs beyond the scene itself: MuJoCo's shadow and reflection scene flags,
+    the offscreen buffer's multisampling and the tessellation of spheres, capsules and
+    cylinders (the model's ``vis.quality.offsamples``, ``numslices`` / ``numstacks``, set while
+    the renderer's context is created, which is when MuJoCo reads them; None: the model's own,
+    MuJoCo's defaults 4 and 28 / 16)."""
 
     shadows: bool
     reflections: bool
-    multisamples: int | None  # None: the model's own offsamples
+    multisamples: int | None
+    slices_stacks: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         if self.multisamples is not None and self.multisamples < 0:
             raise ValueError(f"multisamples must be >= 0, got {self.multisamples}")
+        if self.slices_stacks is not None and min(self.slices_stacks) < 3:
+            raise ValueError(f"slices and stacks must be >= 3, got {self.slices_stacks}")
+
+    def model_settings(self) -> dict[str, int]:
+        """The ``model.vis.quality`` fields this quality sets while a context is created."""
+        out = {} if self.multisamples is None else {"offsamples": self.multisamples}
+        if self.slices_stacks is not None:
+            out |= dict(zip(("numslices", "numstacks"), self.slices_stacks, strict=True))
+        return out
 
     # Frames smaller than this get the cheap settings by default.
     SMALL_FRAME_PIXELS = 640 * 480
@@ -239,8 +251,10 @@ class RenderQuality:
 
     @classmethod
     def cheap(cls) -> RenderQuality:
-        """Geometry and lighting only (a CPU renderer's cost is mostly what this leaves out)."""
-        return cls(shadows=False, reflections=False, multisamples=0)
+        """Geometry and lighting only, round shapes from 16 x 8 facets instead of 28 x 16 (a
+        CPU renderer's cost is mostly what this leaves out; at 128 x 96 the coarser facets
+        change a pixel by 0.8 / 255 on average, and halve the frame's time)."""
+        return cls(shadows=False, reflections=False, multisamples=0, slices_stacks=(16, 8))
 
     @classmethod
     def default_for(cls, height: int, width: int) -> RenderQuality:
@@ -259,9 +273,10 @@ def make_renderer(
 
     _install_backend(bimanual_gym.GL)
     quality = quality or RenderQuality.default_for(height, width)
-    samples = model.vis.quality.offsamples
-    if quality.multisamples is not None:
-        model.vis.quality.offsamples = quality.multisamples
+    settings = quality.model_settings()
+    saved = {name: getattr(model.vis.quality, name) for name in settings}
+    for name, value in settings.items():
+        setattr(model.vis.quality, name, value)
     # A failing backend may warn first (GLFW: "the DISPLAY environment variable is missing"):
     # held back, that warning becomes the error's reason; after a success it is passed on.
     with warnings.catch_warnings(record=True) as caught:
@@ -275,7 +290,8 @@ def make_renderer(
         else:
             failure = None
         finally:
-            model.vis.quality.offsamples = samples  # only the renderer's context reads it
+            for name, value in saved.items():  # only the renderer's context reads them
+                setattr(model.vis.quality, name, value)
     if failure is None:
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

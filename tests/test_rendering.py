@@ -128,6 +128,14 @@ def test_an_impossible_backend_is_one_line_from_the_cli(tmp_path, backend):
 
 
 def test_small_frames_are_cheap_unless_asked():
+    assert RenderQuality.cheap().model_settings() == {
+        "offsamples": 0,
+        "numslices": 16,
+        "numstacks": 8,
+    }
+    assert RenderQuality.full().model_settings() == {}
+    with pytest.raises(ValueError, match="slices and stacks"):
+        RenderQuality(False, False, 0, (2, 8))
     assert RenderQuality.default_for(96, 128) == RenderQuality.cheap()
     assert RenderQuality.default_for(480, 640) == RenderQuality.full()
     env = gym.make("bimanual_gym/BoxPickPlace-v0", render_mode="rgb_array", width=64, height=48)
@@ -140,10 +148,12 @@ def test_small_frames_are_cheap_unless_asked():
 
     assert not renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW]
     assert not renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION]
-    samples = env.unwrapped.model.vis.quality.offsamples
+    vis = env.unwrapped.model.vis.quality
+    before = (vis.offsamples, vis.numslices, vis.numstacks)
+    assert before == (4, 28, 16)  # MuJoCo's defaults; the cheap renderer did not keep its own
     full = rendering.make_renderer(env.unwrapped.model, 48, 64, RenderQuality.full())
     assert full.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW]
-    assert env.unwrapped.model.vis.quality.offsamples == samples  # the model is left as it was
+    assert (vis.offsamples, vis.numslices, vis.numstacks) == before
     for r in (renderer, full):
         r.update_scene(env.unwrapped.data, camera="overview")
     cheap_frame, full_frame = renderer.render(), full.render()

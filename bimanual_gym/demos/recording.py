@@ -136,8 +136,8 @@ class SessionRecorder(gym.Wrapper):
         self._open_session()
         self._renderer = None
         if camera is not None:
-            # Small recorded cameras render without shadows, reflections and multisampling
-            # unless ``quality`` asks (rendering.RenderQuality: ~15x cheaper on a CPU).
+            # Small recorded cameras render without shadows, reflections, multisampling and fine
+            # facets unless ``quality`` asks (rendering.RenderQuality: ~20x cheaper on a CPU).
             self._renderer = make_renderer(u.model, height, width, quality)
         self._episode: dict[str, list] | None = None
         self._seed: int | None = None
