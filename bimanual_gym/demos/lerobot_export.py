@@ -132,6 +132,8 @@ __all__ = [
     "METADATA_FILE",
     "ROBOT_TYPES",
     "TASK_DESCRIPTIONS",
+    "DatasetExistsError",
+    "camera_key",
     "dataset_features",
     "episode_arrays",
     "episode_video",
@@ -225,7 +227,7 @@ def dataset_features(
     }
     camera = session.get("camera")
     if camera is not None:
-        features[_camera_key(camera)] = {
+        features[camera_key(camera)] = {
             "dtype": "video",
             "shape": (camera["height"], camera["width"], 3),
             "names": ["height", "width", "channels"],
@@ -233,7 +235,8 @@ def dataset_features(
     return features
 
 
-def _camera_key(camera: dict[str, Any]) -> str:
+def camera_key(camera: dict[str, Any]) -> str:
+    """The feature key of a recorded camera (LeRobot refuses "/" in feature names)."""
     return f"observation.images.{camera['name'].replace('/', '_')}"
 
 
@@ -303,11 +306,19 @@ def _fix_image_stats(root: Path, per_episode: dict[str, list[dict[str, np.ndarra
     write_stats(stats, root)
 
 
+class DatasetExistsError(FileExistsError):
+    """The export's ``root`` exists and ``overwrite`` was not given (the CLI names its flag)."""
+
+    def __init__(self, root: Path) -> None:
+        super().__init__(f"{root} already exists: pass overwrite=True to replace it")
+        self.root = root
+
+
 def _refuse_existing(root: Path, overwrite: bool) -> None:
     if not root.exists():
         return
     if not overwrite:
-        raise FileExistsError(f"{root} already exists: pass overwrite=True to replace it")
+        raise DatasetExistsError(root)
     empty_folder = root.is_dir() and not any(root.iterdir())
     if not (empty_folder or (root / "meta" / "info.json").is_file()):
         raise FileExistsError(f"{root} exists and is not a LeRobot dataset: not replacing it")
