@@ -416,3 +416,59 @@ def test_state_vector_is_the_operator_state_row_of_each_arm():
     assert myo.state_vector(states).tolist() == expected
     assert myo.state_vector(dict(states)).tolist() == expected  # not the decoded object
     assert len(expected) == myo.state_layout.size
+
+
+# -- a calibrated subject's IMU mounting (issue 12, point 1) -------------------------------------
+
+
+def real_mounting(seed: int):
+    """A mounting as a real subject's two-pose calibration gives it: every armband turned on
+    its segment and every IMU frame with its own heading."""
+    from bimanual_gym.geometry import rotvec_to_quat
+    from bimanual_gym.interface.arm_kinematics import ImuMounting
+
+    rng = np.random.default_rng(seed)
+    return ImuMounting(
+        **{
+            f"{seg}_mount_quat_wxyz": tuple(rotvec_to_quat(rng.uniform(-1.5, 1.5, 3)))
+            for seg in SEGMENTS
+        },
+        **{f"{seg}_heading_rad": float(rng.uniform(-np.pi, np.pi)) for seg in SEGMENTS},
+    )
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_action_for_goes_through_a_calibrated_mounting(seed):
+    """home_action of a calibrated subject decodes to the home pose (it decoded up to 34 cm
+    away when action_for ignored the mounting)."""
+    poses = BoxPickPlace().home_hand_poses
+    myo = MyoArmbands(
+        MyoConfig(
+            left=ArmCalibration(mounting=real_mounting(seed)),
+            right=ArmCalibration(mounting=real_mounting(seed + 10)),
+        )
+    )
+    action = myo.action_for(poses)
+    assert not np.allclose(action, MyoArmbands().action_for(poses))  # the readings differ
+    states, faults = myo.decode(action)
+    assert faults == ()
+    for side in SIDES:
+        np.testing.assert_allclose(states[side].hand_pos, poses[side][0], atol=1e-9)
+        assert quat_angle(states[side].hand_quat_wxyz, poses[side][1]) < ANGLE_TOL_RAD
+
+
+def test_a_sensor_dead_from_the_start_holds_the_home_posture_of_a_calibrated_subject():
+    poses = BoxPickPlace().home_hand_poses
+    myo = MyoArmbands(MyoConfig(left=ArmCalibration(mounting=real_mounting(3))))
+    myo.reset(poses)
+    action = myo.action_for(poses)
+    action[myo.layout.slice("left/forearm_imu")] = 0.0  # dead from the first step
+    states, faults = myo.decode(action)
+    assert faults == tuple(f"left/forearm_imu/{a}" for a in "wxyz")
+    np.testing.assert_allclose(states["left"].hand_pos, poses["left"][0], atol=1e-9)
+    # reset() without poses: the dead sensors hold segments at the identity orientation
+    myo.reset()
+    states, _ = myo.decode(np.full(56, np.nan))
+    np.testing.assert_allclose(
+        states["left"].hand_pos, myo._shoulders["left"] + [0.66, 0.0, 0.0], atol=1e-9
+    )

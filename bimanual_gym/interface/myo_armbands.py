@@ -190,8 +190,10 @@ class MyoArmbands:
     def action_for(self, hand_poses: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
         """Channels of a relaxed operator (EMG 0) holding each hand at (pos, quat_wxyz).
 
-        The segment orientations come from the human-arm inverse kinematics, so decoding this
-        action gives back ``hand_poses`` (for reachable poses).
+        The segment orientations come from the human-arm inverse kinematics and are turned
+        into what each arm's armbands read through its calibrated IMU mounting
+        (:meth:`ImuMounting.sensor_quat`), so decoding this action gives back ``hand_poses``
+        (for reachable poses) for a calibrated subject too.
         """
         action = np.zeros(self.layout.size)
         for side in SIDES:
@@ -199,7 +201,10 @@ class MyoArmbands:
             segments = arm_segments_from_hand(
                 pos, quat_wxyz, self._shoulders[side], self.config.anthropometry, side
             )
+            mounting = self._calibration[side].mounting
             for seg, q in zip(SEGMENTS, segments, strict=True):
+                if not self._identity_mounting[side]:
+                    q = mounting.sensor_quat(q, seg)
                 action[self.layout.slice(f"{side}/{seg}_imu")] = q
         return action
 
@@ -210,8 +215,11 @@ class MyoArmbands:
         if home_hand_poses is None:
             held = np.zeros(self.layout.size)
             for side in SIDES:
-                for seg in SEGMENTS:
-                    held[self.layout.slice(f"{side}/{seg}_imu").start] = 1.0  # identity
+                mounting = self._calibration[side].mounting
+                for seg in SEGMENTS:  # the readings of segments at the identity orientation
+                    held[self.layout.slice(f"{side}/{seg}_imu")] = mounting.sensor_quat(
+                        np.array([1.0, 0.0, 0.0, 0.0]), seg
+                    )
             identity = [1.0, 0.0, 0.0, 0.0] * len(SEGMENTS)
             home_hand_poses = {
                 side: hand_pose_floats(
