@@ -19,7 +19,7 @@ from bimanual_gym.interface.gestures import Gesture
 SIDES = ("left", "right")
 MAX_EE_RADIUS_M = 1.5
 MAX_JOINT_SPEED_RAD_S = 50.0
-N_VALID = 5  # valid samples before the bad ones
+N_VALID = 20  # valid samples before the bad ones (the engage from home, 0.27 s, is over)
 N_BAD = 20
 
 
@@ -35,8 +35,9 @@ def fresh_env():
 
 def valid_action(env) -> np.ndarray:
     """A valid sample that differs from the home action in every decoded quantity: hands 3 cm
-    up, 2 cm inward and turned 0.1 rad about z; left s_a = 8 x 0.2 / 4 = 0.4 with a fist (close
-    channel 0 at 0.5), right s_a = 8 x 0.1 / 4 = 0.2 with a finger spread (extend channel 4)."""
+    up, 2 cm inward and turned 0.1 rad about z; left s_a = 8 x 0.025 / 0.5 = 0.4 with a fist
+    (close channel 0 at 0.1), right s_a = 8 x 0.0125 / 0.5 = 0.2 with a finger spread (extend
+    channel 4)."""
     u = env.unwrapped
     poses = {}
     for side, dy in (("left", -0.02), ("right", 0.02)):
@@ -45,10 +46,10 @@ def valid_action(env) -> np.ndarray:
         poses[side] = (pos + np.array([0.0, dy, 0.03]), quat_mul(turn, quat_wxyz))
     action = u.interface.action_for(poses)
     layout = u.interface.layout
-    action[layout.slice("left/upper_arm_emg")] = 0.2
-    action[layout.slice("right/upper_arm_emg")] = 0.1
-    action[layout.slice("left/forearm_emg")][0] = 0.5
-    action[layout.slice("right/forearm_emg")][4] = 0.5
+    action[layout.slice("left/upper_arm_emg")] = 0.025
+    action[layout.slice("right/upper_arm_emg")] = 0.0125
+    action[layout.slice("left/forearm_emg")][0] = 0.1
+    action[layout.slice("right/forearm_emg")][4] = 0.1
     return action
 
 
@@ -164,7 +165,8 @@ def test_bad_channel_is_flagged_held_and_harmless(corrupt, expected):
 def test_slightly_non_unit_quaternion_is_accepted_and_normalised():
     env = fresh_env()
     good = valid_action(env)
-    env.step(good)
+    for _ in range(N_VALID):
+        env.step(good)
     reference = snapshot(env)
     slightly_off = scale_quat("left/hand_imu", 1.05)(env, good.copy())
     slightly_off = scale_quat("right/upper_arm_imu", 1 / 1.05)(env, slightly_off)
@@ -325,3 +327,36 @@ def test_wrong_size_error_names_the_action_and_its_expected_shape():
     with pytest.raises(ValueError, match="action") as excinfo:
         env.step(np.zeros(55))
     assert "(56,)" in str(excinfo.value) and "(55,)" in str(excinfo.value)
+
+
+@pytest.mark.parametrize("engage", [True, False])
+def test_a_recording_that_starts_away_from_home_engages_without_a_jump(engage):
+    """The operator's first sample has both hands 25 cm above and 10 cm behind home (issue 12:
+    without an engage the arms jumped there and knocked the box over within 6-8 steps)."""
+    from bimanual_gym.envs import make_box_pick_place
+    from bimanual_gym.interface.myo_armbands import NOMINAL_A_MAX, MyoConfig
+
+    env = make_box_pick_place(operator=MyoConfig(engage=engage))
+    env.reset(seed=0)
+    u = env.unwrapped
+    offset = np.array([-0.10, 0.0, 0.25])
+    start = {s: (p + offset, q) for s, (p, q) in u.task.home_hand_poses.items()}
+    action = u.interface.action_for(start)
+    for side in SIDES:  # stiffness index 0.5
+        action[u.interface.layout.slice(f"{side}/upper_arm_emg")] = 0.5 * NOMINAL_A_MAX / 8
+    peak, previous = 0.0, {s: u.data.site_xpos[u.arms[s].site_id].copy() for s in SIDES}
+    for _ in range(50):
+        env.step(action)
+        for side in SIDES:
+            ee = u.data.site_xpos[u.arms[side].site_id].copy()
+            peak = max(peak, float(np.linalg.norm(ee - previous[side])) / u.dt)
+            previous[side] = ee
+    print(f"engage={engage}: peak end-effector speed {peak:.2f} m/s")
+    to_go = np.linalg.norm(u.arm_targets["left"].pos - start["left"][0])
+    if engage:  # the reference is halfway after 1 s of T = 1.875 x 0.27 / 0.25 = 2.0 s
+        assert peak < 0.3, peak  # measured 0.27 m/s
+        assert 0.1 < to_go < 0.2
+    else:  # the reference jumped
+        assert peak > 0.5, peak  # measured 0.60 m/s
+        assert to_go < 1e-9
+    env.close()

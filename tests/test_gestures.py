@@ -197,3 +197,107 @@ def test_calibrating_on_cues_followed_with_a_reaction_time() -> None:
     recognised = np.array([relay.update_from_envelope(row) for row in env])
     settled = np.tile(np.arange(400) >= 160, len(plan))
     assert np.mean(recognised[settled] == cues[settled]) > 0.95
+
+
+# -- real-looking recordings (issue 12): other motions, label conventions ------------------------
+
+
+def _recognised(cal: GestureCalibration, envelopes: np.ndarray) -> np.ndarray:
+    relay = GestureRelay(cal)
+    return np.array([relay.update_from_envelope(row) for row in envelopes])
+
+
+@pytest.mark.parametrize(("seed", "rotation"), [(0, 0), (1, 3), (2, 6)])
+def test_wrist_motions_read_as_other_once_calibrated_with_them(seed: int, rotation: int) -> None:
+    """Real-looking forearm EMG (raw int8 at 200 Hz through the front end, rest offsets,
+    antagonist co-activation, armband rotated): 000's relay reads a wrist flexion as a gesture;
+    calibrated with wrist flexion and extension it reads OTHER (no command), and rest / fist /
+    spread are still recognised >= 0.99 of the time."""
+    from real_myo import RealSubject, gesture_session, motion_recording
+
+    subject = RealSubject(seed, rotation)
+    envelopes, labels = gesture_session(subject)
+    others = [motion_recording(subject, m) for m in ("wrist_flexion", "wrist_extension")]
+    plain = calibrate_gestures(envelopes, labels)
+    cal = calibrate_gestures(envelopes, labels, other_motions=others)
+    assert (cal.close_channel, cal.extend_channel) == (plain.close_channel, plain.extend_channel)
+    flexion = motion_recording(subject, "wrist_flexion", trial=1)  # a later repetition
+    assert np.mean(np.isin(_recognised(plain, flexion), [F, S])) > 0.9  # today: a gesture
+    for motion in ("wrist_flexion", "wrist_extension"):
+        live = _recognised(cal, motion_recording(subject, motion, trial=1))
+        assert np.mean(np.isin(live, [R, Gesture.OTHER])) >= 0.99, motion
+    for motion, gesture in (("rest", R), ("fist", F), ("spread", S)):
+        live = _recognised(cal, motion_recording(subject, motion, trial=2))
+        assert np.mean(live == gesture) >= 0.99, motion
+
+
+def test_without_other_motions_the_relay_is_000s() -> None:
+    from real_myo import RealSubject, gesture_session, motion_recording
+
+    subject = RealSubject(4, 2)
+    envelopes, labels = gesture_session(subject)
+    cal = calibrate_gestures(envelopes, labels)
+    assert cal.other_patterns == () and cal.rest_envelope == ()
+    live = motion_recording(subject, "wrist_flexion", trial=3)
+    relay = GestureRelay(cal)
+    two_channel = GestureRelay(cal)
+    for row in live:  # the 8-channel call and 000's two-channel update agree sample by sample
+        assert relay.update_from_envelope(row) == two_channel.update(
+            float(row[cal.extend_channel]), float(row[cal.close_channel])
+        )
+
+
+def test_pattern_calibration_validated() -> None:
+    unit = tuple(np.eye(8)[0])
+    with pytest.raises(ValueError, match="only serve other_patterns"):
+        GestureCalibration(fist_pattern=unit)
+    with pytest.raises(ValueError, match="rest_envelope"):
+        GestureCalibration(fist_pattern=unit, spread_pattern=unit, other_patterns=(unit,))
+    with pytest.raises(ValueError, match="unit vector"):
+        GestureCalibration(
+            rest_envelope=(0.0,) * 8,
+            fist_pattern=(0.5,) * 8,
+            spread_pattern=unit,
+            other_patterns=(unit,),
+        )
+    relay = GestureRelay(
+        GestureCalibration(
+            rest_envelope=(0.0,) * 8,
+            fist_pattern=unit,
+            spread_pattern=tuple(np.eye(8)[4]),
+            other_patterns=(tuple(np.eye(8)[2]),),
+        )
+    )
+    with pytest.raises(ValueError, match="forearm"):
+        relay.update(0.5, 0.0)  # active, and the pattern cannot be checked without 8 channels
+
+
+def test_an_other_motion_that_is_a_gesture_is_refused() -> None:
+    from real_myo import RealSubject, gesture_session, motion_recording
+
+    subject = RealSubject(5)
+    envelopes, labels = gesture_session(subject)
+    with pytest.raises(ValueError, match="pattern of a FIST"):
+        calibrate_gestures(envelopes, labels, other_motions=[motion_recording(subject, "fist")])
+
+
+def test_labels_in_another_convention_are_named_in_the_error_and_can_be_mapped() -> None:
+    """A dataset labelled close 0, open 1, rest 2 (not REST 0, FIST 1, SPREAD 2)."""
+    from real_myo import RealSubject, gesture_session
+
+    subject = RealSubject(6)
+    envelopes, labels = gesture_session(subject)
+    theirs = np.select([labels == F, labels == S, labels == R], [0, 1, 2])
+    with pytest.raises(
+        ValueError, match=r"labels seen: 0: .*expected REST 0, FIST 1, SPREAD 2"
+    ) as e:
+        calibrate_gestures(envelopes, theirs)
+    assert "label_convention" in str(e.value)
+    mapped = calibrate_gestures(
+        envelopes, theirs, label_convention={0: "FIST", 1: "SPREAD", 2: Gesture.REST}
+    )
+    assert mapped == calibrate_gestures(envelopes, labels)
+    with pytest.raises(ValueError, match="not in label_convention"):
+        calibrate_gestures(envelopes, theirs, label_convention={0: "FIST", 1: "SPREAD"})
+    with pytest.raises(ValueError, match="not a gesture"):
+        calibrate_gestures(envelopes, theirs, label_convention={0: "CLOSE", 1: "OPEN", 2: "REST"})

@@ -91,8 +91,10 @@ def _command(env, targets):
     env.controller.command(env.data, full)
 
 
-def _expected_torque(env, side):
-    """J^T (K x~ + D x~') + tau_null, with K, D, n as the controller set them: numpy only."""
+def _expected_torque(env, side, x_d_dot=None):
+    """J^T (K x~ + D x~') + tau_null, with K, D, n as the controller set them: numpy only.
+
+    ``x_d_dot``: the references' velocity in the target frame (6,), x~' = x_d' - x'."""
     model, data = env.model, env.data
     ctrl = env.arms[side]
     i = env.controller.side_index(side)
@@ -116,6 +118,8 @@ def _expected_torque(env, side):
     jac = np.vstack([R_t.T @ jp, R_t.T @ jr])[:, ctrl.dof_ids]
     qd = data.qvel[ctrl.dof_ids]
     x_tilde_dot = -jac @ qd
+    if x_d_dot is not None:
+        x_tilde_dot = x_tilde_dot + x_d_dot
     K = gears.T @ np.diag(gains) @ gears
     D = gears.T @ np.diag(damping) @ gears
     tau = jac.T @ (K @ x_tilde + D @ x_tilde_dot)
@@ -149,6 +153,75 @@ def test_torques_match_eq8(env, full):
             applied = env.data.qfrc_actuator[ctrl.dof_ids]
             worst = max(worst, np.linalg.norm(applied - expected) / np.linalg.norm(expected))
     assert worst <= 1e-6, worst
+
+
+@pytest.mark.parametrize("full", [False, True], ids=["diagonal-K", "full-K"])
+def test_torques_match_eq8_with_the_reference_velocity(env, full):
+    """Two commands one operator period apart: D acts on x~' = x_d' - x', with x_d' the
+    references' backward difference over the period in the target frame (evaluated here from
+    the two references, independently of the controller)."""
+    rng = np.random.default_rng(11 if full else 10)
+    period = 0.02
+    worst, fed = 0.0, 0.0
+    for _ in range(10):
+        _random_state(env, rng)
+        first, second = {}, {}
+        for side in env.sides:
+            diag = np.array([rng.uniform(100, 600)] * 3 + [rng.uniform(10, 60)] * 3)
+            stiffness = _random_spd(rng, diag) if full else diag
+            first[side] = _targets_near_ee(env, side, rng, stiffness)
+            turn = rng.uniform(-0.01, 0.01, 3)  # 0.5 rad/s at most
+            dq = np.concatenate([[1.0], 0.5 * turn])
+            second[side] = ArmTargets(
+                first[side].pos + rng.uniform(-0.01, 0.01, 3),  # 0.5 m/s at most per axis
+                _quat_mul(first[side].quat_wxyz, dq / np.linalg.norm(dq)),
+                stiffness,
+            )
+        env.controller.command(env.data, first)
+        env.data.time += period
+        env.controller.command(env.data, second)
+        mujoco.mj_forward(env.model, env.data)
+        for side, ctrl in env.arms.items():
+            a, b = first[side], second[side]
+            R_t = _quat_to_mat(b.quat_wxyz)
+            x_d_dot = np.concatenate(
+                [
+                    R_t.T @ (b.pos - a.pos) / period,
+                    _rotvec(_quat_mul(_quat_conj(a.quat_wxyz), b.quat_wxyz)) / period,
+                ]
+            )
+            fed = max(fed, np.linalg.norm(x_d_dot))
+            limits = env.model.jnt_actfrcrange[env.model.dof_jntid[ctrl.dof_ids]]
+            expected = np.clip(_expected_torque(env, side, x_d_dot), limits[:, 0], limits[:, 1])
+            applied = env.data.qfrc_actuator[ctrl.dof_ids]
+            worst = max(worst, np.linalg.norm(applied - expected) / np.linalg.norm(expected))
+    assert fed > 0.1  # the references did move
+    assert worst <= 1e-6, worst
+
+
+def test_reference_velocity_is_capped_and_can_be_switched_off(env):
+    rng = np.random.default_rng(12)
+    _random_state(env, rng)
+    k = np.array([300.0] * 3 + [30.0] * 3)
+    a = _targets_near_ee(env, "left", rng, k)
+    jump = ArmTargets(a.pos + np.array([0.3, 0.0, 0.0]), a.quat_wxyz, k)  # 15 m/s over one period
+    c, i = env.controller, env.controller.side_index("left")
+    _command(env, {"left": a})
+    env.data.time += 0.02
+    _command(env, {"left": jump})
+    np.testing.assert_allclose(np.linalg.norm(c.reference_velocity[i, :3]), 1.7, rtol=1e-12)
+    saved = c.config
+    c.config = ImpedanceConfig(reference_velocity_feedforward=False)
+    env.data.time += 0.02
+    _command(env, {"left": a})
+    c.config = saved
+    assert not c.reference_velocity.any()
+    assert not env.model.actuator_biasprm[: 6 * len(env.sides), 0].any()
+    # q and -q are the same orientation: a sign flip of the reference is no rotation.
+    flipped = ArmTargets(a.pos, -a.quat_wxyz, k)
+    env.data.time += 0.02
+    _command(env, {"left": flipped})
+    assert np.abs(c.reference_velocity[i, 3:]).max() < 1e-9
 
 
 def test_full_stiffness_applied_as_given(env):
@@ -260,3 +333,56 @@ def test_config_validation():
         ImpedanceConfig(damping_ratio=0.0)
     with pytest.raises(ValueError, match="null_stiffness"):
         ImpedanceConfig(null_stiffness=-1.0)
+
+
+def _tracking(feedforward: bool) -> tuple[float, float]:
+    """(lag [s], rms error [m]) of the left end effector behind an operator hand moving
+    sinusoidally (4 cm, 0.5 Hz, sideways) at stiffness index 0.5, through the whole env."""
+    env = make_box_pick_place(impedance=ImpedanceConfig(reference_velocity_feedforward=feedforward))
+    env.reset(seed=0)
+    myo, home = env.interface, env.task.home_hand_poses
+    ref, ee = [], []
+    for k in range(150):
+        offset = np.array([0.0, 0.04 * np.sin(2.0 * np.pi * 0.5 * (k + 1) * env.dt), 0.0])
+        poses = {side: (pos + offset, quat) for side, (pos, quat) in home.items()}
+        action = myo.action_for(poses)
+        for side in env.sides:
+            action[myo.layout.slice(f"{side}/upper_arm_emg")] = 0.5 * myo.config.arm(side).a_max / 8
+        env.step(action)
+        ref.append(poses["left"][0][1])
+        ee.append(env.data.site_xpos[env.arms["left"].site_id][1])
+    ref, ee = np.array(ref[50:]), np.array(ee[50:])  # after the start-up transient
+    errors = [np.mean((ee[lag:] - ref[: ref.size - lag]) ** 2) for lag in range(25)]
+    return int(np.argmin(errors)) * env.dt, float(np.sqrt(np.mean((ee - ref) ** 2)))
+
+
+def test_feeding_the_reference_velocity_forward_cuts_the_tracking_lag():
+    """000 eq. 8's D x~' with x~' = x_d' - x': measured 0.26 s lag and 2.0 cm rms error
+    without the references' velocity, 0.06 s and 0.5 cm with it."""
+    lag_without, rms_without = _tracking(False)
+    lag_with, rms_with = _tracking(True)
+    assert lag_without >= 0.2
+    assert lag_with <= 0.1
+    assert rms_with < 0.4 * rms_without
+
+
+def test_reference_velocity_low_pass_keeps_sensor_noise_out(env):
+    """References jittering by 1.5 mm per sample (white, no motion): the raw backward
+    difference would feed ~0.1 m/s forward; the 5 Hz low-pass feeds a fraction of it."""
+    rng = np.random.default_rng(13)
+    _random_state(env, rng)
+    k = np.array([300.0] * 3 + [30.0] * 3)
+    base = _targets_near_ee(env, "left", rng, k)
+    c, i = env.controller, env.controller.side_index("left")
+    fed, raw = [], []
+    previous = base.pos
+    for _ in range(200):
+        pos = base.pos + rng.normal(0.0, 0.0015, 3)
+        _command(env, {"left": ArmTargets(pos, base.quat_wxyz, k)})
+        env.data.time += 0.02
+        fed.append(c.reference_velocity[i, :3].copy())
+        raw.append((pos - previous) / 0.02)
+        previous = pos
+    fed_rms = np.sqrt(np.mean(np.square(fed[20:])))
+    raw_rms = np.sqrt(np.mean(np.square(raw[20:])))
+    assert fed_rms < 0.35 * raw_rms, (fed_rms, raw_rms)

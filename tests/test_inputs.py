@@ -78,7 +78,13 @@ def _pad(**axes_buttons) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _decode(env, action):
-    states, faults = env.unwrapped.interface.decode(action)
+    """What the env's interface decodes from one sample on its own (no engage blend)."""
+    from dataclasses import replace
+
+    from bimanual_gym.interface.myo_armbands import MyoArmbands
+
+    interface = MyoArmbands(replace(env.unwrapped.interface.config, engage=False))
+    states, faults = interface.decode(action)
     assert faults == ()
     return states
 

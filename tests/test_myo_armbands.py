@@ -41,7 +41,8 @@ SHOULDER = {"left": np.array([0.05, 0.20, 0.50]), "right": np.array([0.05, -0.20
 
 
 def interface(**kwargs) -> MyoArmbands:
-    return MyoArmbands(MyoConfig(anthropometry=ANTHRO, **kwargs))
+    """Eq. 1 and the EMG decoding sample by sample: no engage blend (tested on its own)."""
+    return MyoArmbands(MyoConfig(anthropometry=ANTHRO, engage=False, **kwargs))
 
 
 def identity_action(myo: MyoArmbands) -> np.ndarray:
@@ -144,7 +145,7 @@ def test_each_segment_orientation_moves_its_own_link():
 
 def test_action_for_then_decode_round_trips_the_box_pick_place_home_poses():
     poses = BoxPickPlace().home_hand_poses
-    myo = MyoArmbands()
+    myo = MyoArmbands(MyoConfig(engage=False))
     action = myo.action_for(poses)
     assert action.shape == (56,)
     assert myo_layout().space().contains(action)
@@ -161,7 +162,7 @@ def test_action_for_then_decode_round_trips_the_box_pick_place_home_poses():
 def test_action_for_then_decode_round_trips_reachable_poses():
     rng = np.random.default_rng(0)
     home = BoxPickPlace().home_hand_poses
-    myo = MyoArmbands()
+    myo = MyoArmbands(MyoConfig(engage=False))
     for _ in range(20):
         poses = {}
         for side in SIDES:
@@ -180,11 +181,11 @@ def test_action_for_then_decode_round_trips_reachable_poses():
 
 def test_stiffness_index_is_sum_over_a_max_nominal():
     myo = interface()
-    upper = [0.1, 0.2, 0.3, 0.4, 0.0, 0.0, 0.0, 0.5]  # sum 1.5
+    upper = [0.01, 0.02, 0.03, 0.04, 0.0, 0.0, 0.0, 0.05]  # sum 0.15
     action = set_emg(myo, identity_action(myo), "left", "upper_arm", upper)
     states, _ = myo.decode(action)
-    assert NOMINAL_A_MAX == 4.0  # 8 channels x 0.5 of full scale
-    assert states["left"].stiffness_index == pytest.approx(1.5 / 4.0)
+    assert NOMINAL_A_MAX == 0.5  # 8 channels x 0.0625 of full scale (real Myo armbands)
+    assert states["left"].stiffness_index == pytest.approx(0.15 / 0.5)
     assert states["right"].stiffness_index == 0.0  # arms are independent
 
 
@@ -201,10 +202,10 @@ def test_stiffness_index_uses_the_arm_calibration_and_only_the_upper_arm():
 
 def test_stiffness_index_saturates_at_one():
     myo = interface()
-    action = set_emg(myo, identity_action(myo), "right", "upper_arm", np.full(8, 0.9))  # 7.2/4
+    action = set_emg(myo, identity_action(myo), "right", "upper_arm", np.full(8, 0.9))  # 7.2/0.5
     states, _ = myo.decode(action)
     assert states["right"].stiffness_index == 1.0
-    action = set_emg(myo, action, "right", "upper_arm", np.full(8, 0.5))  # exactly a_max
+    action = set_emg(myo, action, "right", "upper_arm", np.full(8, 0.0625))  # exactly a_max
     states, _ = myo.decode(action)
     assert states["right"].stiffness_index == pytest.approx(1.0)
 
@@ -222,19 +223,19 @@ def test_gesture_fist_spread_and_hysteresis_through_decode(side):
     myo = interface()
     other = "right" if side == "left" else "left"
     assert decode_gesture(myo, side, forearm()) == Gesture.REST
-    assert decode_gesture(myo, side, forearm(close=0.5)) == Gesture.FIST
-    # Between th_min = 0.15 and th_max = 0.30: held while the gesture is on ...
-    assert decode_gesture(myo, side, forearm(close=0.2)) == Gesture.FIST
-    assert decode_gesture(myo, side, forearm(close=0.1)) == Gesture.REST
+    assert decode_gesture(myo, side, forearm(close=0.10)) == Gesture.FIST
+    # Between th_min = 0.03 and th_max = 0.06 (the defaults): held while the gesture is on ...
+    assert decode_gesture(myo, side, forearm(close=0.04)) == Gesture.FIST
+    assert decode_gesture(myo, side, forearm(close=0.02)) == Gesture.REST
     # ... but not enough to start one from rest.
-    assert decode_gesture(myo, side, forearm(close=0.2)) == Gesture.REST
-    assert decode_gesture(myo, side, forearm(extend=0.5)) == Gesture.SPREAD
-    assert decode_gesture(myo, side, forearm(extend=0.2)) == Gesture.SPREAD
+    assert decode_gesture(myo, side, forearm(close=0.04)) == Gesture.REST
+    assert decode_gesture(myo, side, forearm(extend=0.10)) == Gesture.SPREAD
+    assert decode_gesture(myo, side, forearm(extend=0.04)) == Gesture.SPREAD
     assert decode_gesture(myo, side, forearm()) == Gesture.REST
-    assert decode_gesture(myo, side, forearm(extend=0.2)) == Gesture.REST
+    assert decode_gesture(myo, side, forearm(extend=0.04)) == Gesture.REST
     # The dominant channel decides (000 §II-C text): a_c > a_e -> fist, else spread.
-    assert decode_gesture(myo, side, forearm(close=0.5, extend=0.4)) == Gesture.FIST
-    assert decode_gesture(myo, side, forearm(close=0.4, extend=0.5)) == Gesture.SPREAD
+    assert decode_gesture(myo, side, forearm(close=0.10, extend=0.08)) == Gesture.FIST
+    assert decode_gesture(myo, side, forearm(close=0.08, extend=0.10)) == Gesture.SPREAD
     # The other arm's relay never moved.
     states, _ = myo.decode(identity_action(myo))
     assert states[other].gesture == Gesture.REST
@@ -245,9 +246,9 @@ def test_gesture_ignores_the_other_channels_and_reset_clears_the_relay():
     envelope = np.full(8, 0.9)
     envelope[[0, 4]] = 0.0
     assert decode_gesture(myo, "left", envelope) == Gesture.REST
-    assert decode_gesture(myo, "left", forearm(close=0.5)) == Gesture.FIST
+    assert decode_gesture(myo, "left", forearm(close=0.10)) == Gesture.FIST
     myo.reset()
-    assert decode_gesture(myo, "left", forearm(close=0.2)) == Gesture.REST  # th back at th_max
+    assert decode_gesture(myo, "left", forearm(close=0.04)) == Gesture.REST  # th back at th_max
 
 
 def rotated_armband_recording(roll: int, seed: int = 0):
@@ -390,17 +391,17 @@ def test_a_held_segment_combines_with_live_segments():
 
 
 def test_a_held_emg_channel_keeps_its_own_last_value():
-    """Channel 3 spikes to 7.0 while the others rise from 0.2 to 0.3: the index uses 0.2 for
-    channel 3 and the new 0.3 elsewhere, (7 x 0.3 + 0.2) / 4 = 0.575."""
+    """Channel 3 spikes to 7.0 while the others rise from 0.02 to 0.03: the index uses 0.02 for
+    channel 3 and the new 0.03 elsewhere, (7 x 0.03 + 0.02) / 0.5 = 0.46."""
     myo = interface()
-    action = set_emg(myo, identity_action(myo), "left", "upper_arm", np.full(8, 0.2))
+    action = set_emg(myo, identity_action(myo), "left", "upper_arm", np.full(8, 0.02))
     states, _ = myo.decode(action)
-    assert states["left"].stiffness_index == pytest.approx(0.4)
-    spiked = np.full(8, 0.3)
+    assert states["left"].stiffness_index == pytest.approx(0.32)
+    spiked = np.full(8, 0.03)
     spiked[3] = 7.0
     states, faults = myo.decode(set_emg(myo, action, "left", "upper_arm", spiked))
     assert faults == ("left/upper_arm_emg/3",)
-    assert states["left"].stiffness_index == pytest.approx(0.575)
+    assert states["left"].stiffness_index == pytest.approx(0.46)
 
 
 def test_state_vector_is_the_operator_state_row_of_each_arm():
@@ -446,6 +447,7 @@ def test_action_for_goes_through_a_calibrated_mounting(seed):
         MyoConfig(
             left=ArmCalibration(mounting=real_mounting(seed)),
             right=ArmCalibration(mounting=real_mounting(seed + 10)),
+            engage=False,
         )
     )
     action = myo.action_for(poses)
@@ -472,3 +474,77 @@ def test_a_sensor_dead_from_the_start_holds_the_home_posture_of_a_calibrated_sub
     np.testing.assert_allclose(
         states["left"].hand_pos, myo._shoulders["left"] + [0.66, 0.0, 0.0], atol=1e-9
     )
+
+
+# -- engage (issue 12, point 5) -------------------------------------------------------------------
+
+
+def _engage_interface():
+    from bimanual_gym.interface.myo_armbands import ENGAGE_SPEED_M_S
+
+    home = BoxPickPlace().home_hand_poses
+    myo = MyoArmbands()
+    myo.reset(home)
+    return myo, home, ENGAGE_SPEED_M_S
+
+
+def _poses_moved(home, offset):
+    return {side: (pos + offset, quat) for side, (pos, quat) in home.items()}
+
+
+def test_first_valid_sample_away_from_home_engages_bumplessly():
+    """A recording that starts 20 cm from home: the decoded hand moves from home to the
+    operator's hand over T = 1.875 x 0.20 / 0.25 = 1.5 s, never faster than 0.25 m/s."""
+    myo, home, speed = _engage_interface()
+    offset = np.array([0.0, 0.0, 0.20])
+    operator = myo.action_for(_poses_moved(home, offset))
+    previous = home["left"][0]
+    positions = []
+    for _ in range(int(1.5 / 0.02)):
+        pos = myo.decode(operator)[0]["left"].hand_pos
+        step = np.linalg.norm(pos - previous)
+        assert step <= speed * 0.02 * (1 + 1e-9)
+        positions.append(pos[2] - home["left"][0][2])
+        previous = pos
+    assert positions[0] > 0.0 and np.all(np.diff(positions) >= 0.0)  # monotone, started moving
+    states, _ = myo.decode(operator)  # the blend is over: the operator's pose itself
+    np.testing.assert_allclose(states["left"].hand_pos, home["left"][0] + offset, atol=1e-9)
+    assert not any(myo.engaging.values())
+
+
+def test_engage_only_after_a_long_dropout():
+    myo, home, _ = _engage_interface()
+    here = myo.action_for(home)
+    there = myo.action_for(_poses_moved(home, np.array([0.15, 0.0, 0.0])))
+    dead = here.copy()
+    dead[myo.layout.slice("left/forearm_imu")] = np.nan
+    myo.decode(here)
+    # A short dropout (0.1 s < ENGAGE_AFTER_DROPOUT_S): the live pose comes back at once.
+    for _ in range(5):
+        myo.decode(dead)
+    states, _ = myo.decode(there)
+    np.testing.assert_allclose(states["left"].hand_pos, home["left"][0] + [0.15, 0, 0], atol=1e-9)
+    # A long one (0.5 s): the hand held where it was, then engages from there.
+    held = states["left"].hand_pos.copy()
+    dead = there.copy()
+    dead[myo.layout.slice("left/forearm_imu")] = np.nan
+    for _ in range(25):
+        states, _ = myo.decode(dead)
+    np.testing.assert_allclose(states["left"].hand_pos, held, atol=1e-12)
+    states, _ = myo.decode(here)  # the operator is back 15 cm away
+    assert myo.engaging == {"left": True, "right": False}
+    gap = np.linalg.norm(states["left"].hand_pos - held)
+    assert 0.0 < gap < 0.25 * 0.02
+    np.testing.assert_allclose(states["right"].hand_pos, home["right"][0], atol=1e-9)
+
+
+def test_engage_off_and_a_start_at_home_take_the_pose_at_once():
+    myo, home, _ = _engage_interface()
+    states, _ = myo.decode(myo.action_for(home))
+    assert not any(myo.engaging.values())
+    np.testing.assert_allclose(states["left"].hand_pos, home["left"][0], atol=1e-9)
+    off = MyoArmbands(MyoConfig(engage=False))
+    off.reset(home)
+    far = off.action_for(_poses_moved(home, np.array([0.0, 0.0, 0.2])))
+    states, _ = off.decode(far)
+    np.testing.assert_allclose(states["left"].hand_pos, home["left"][0] + [0, 0, 0.2], atol=1e-9)

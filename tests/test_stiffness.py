@@ -98,3 +98,38 @@ def test_gains_reject_s_a_outside_eq3(s_a: float) -> None:
 def test_stiffness_range_validation(kwargs: dict) -> None:
     with pytest.raises(ValueError):
         StiffnessRange(**kwargs)
+
+
+# -- the rest floor (issue 12, point 3; an extension of 000 eq. 2) -------------------------------
+
+
+def test_eq2_with_a_rest_floor_hand_computed() -> None:
+    # a = [1, 2, 3, 4], a_max = 20, a_rest = 4: s_a = (10 - 4) / (20 - 4).
+    assert stiffness_index(np.array([1.0, 2.0, 3.0, 4.0]), 20.0, 4.0) == pytest.approx(6 / 16)
+    assert stiffness_index(np.full(4, 0.5), 20.0, 4.0) == 0.0  # below the floor: k_min
+    with pytest.raises(ValueError, match="a_rest"):
+        stiffness_index(np.zeros(4), 2.0, 2.0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_calibrated_real_subject_at_rest_commands_k_min(seed: int) -> None:
+    """Real-looking upper-arm EMG (per-pod noise floor 0.010-0.025, co-contraction 0.05-0.08 of
+    full scale per pod): without the floor a relaxed arm reads s_a 0.1-0.3 (150-250 N/m); with
+    it, k_min = 100 N/m."""
+    from real_myo import RealSubject, rest_recording, stiffening_trial
+
+    from bimanual_gym.interface.stiffness import calibrate_rest_floor
+
+    subject = RealSubject(seed)
+    a_max = calibrate_a_max(stiffening_trial(subject))
+    a_rest = calibrate_rest_floor(rest_recording(subject))
+    live_rest = rest_recording(subject, trial=1)  # another rest period of the session
+    k = StiffnessRange()
+    without = np.median([k.gains(stiffness_index(row, a_max))[0] for row in live_rest])
+    assert without > 140.0  # 000 eq. 2 alone, as issue 12 measured (155-236 N/m)
+    with_floor = [k.gains(stiffness_index(row, a_max, a_rest))[0] for row in live_rest]
+    assert np.median(with_floor) == 100.0
+    assert np.percentile(with_floor, 95) < 110.0
+    # eq. 3 still holds over the stiffening trial, and its peak still reads stiff.
+    peak = max(stiffness_index(row, a_max, a_rest) for row in stiffening_trial(subject))
+    assert 0.6 < peak <= 1.0

@@ -24,6 +24,20 @@ the end effector along ``e_i`` (Khatib, "Inertial properties in robotic manipula
 principal direction of K. It needs no inverse of the task-space inertia, only M^-1 J^T, and
 stays finite at singularities, where it is capped (``ImpedanceConfig.max_*_inertia``, weighted
 by e_i's translation and rotation parts).
+Error rate (eq. 8's D x~' with x~' = x_d' - x'): the mocap target has no velocity in MuJoCo, so
+the actuators' own velocity is the end effector's alone (``gear . J q'``, the target does not
+enter). The references' velocity x_d' is fed forward through the affine bias's constant term,
+``biasprm[0] = d_i e_i . x_d'``, so that each actuator applies ``-k_i gear.x - d_i (gear.x' -
+e_i . x_d')``, eq. 8 with the full error rate. x_d' is the backward difference of the references
+over the operator period (the time between two :meth:`CartesianImpedance.command` calls, from
+``data.time``): translation ``R_dᵀ (p_d(k) - p_d(k-1)) / T`` and rotation ``log(q_d(k-1)⁻¹
+q_d(k)) / T`` (the short way; its rotation vector is the same in both frames), both in the
+target frame where the transmission measures the error. It is zero at the first command after
+a reset and is scaled down to the Panda's Cartesian speed limits (Franka Control Interface
+documentation: 1.7 m/s, 2.5 rad/s): a reference moving faster than the arm can is a jump, and
+feeding its rate forward would only add a force spike. Without it (``ImpedanceConfig.
+reference_velocity_feedforward=False``) the damping acts on the end-effector velocity alone and
+the arm lags a moving hand by D/K (0.16-0.30 s at stiffness index 0.5, issue 12).
 The velocity term is integrated implicitly (``integrator="implicitfast"``), so even the stiffest
 setting is stable at 1 kHz.
 
@@ -77,12 +91,30 @@ class ImpedanceConfig:
     null_damping: float = 1.0  # d_n [Nms/rad]
     max_lin_inertia: float = 20.0  # cap on m_i for translation [kg] (singularities)
     max_rot_inertia: float = 1.0  # cap on m_i for rotation [kg m^2]
+    # Feed the references' velocity forward into D x~' (module docstring); False: D acts on the
+    # end-effector velocity alone (the behaviour before issue 12).
+    reference_velocity_feedforward: bool = True
+    # Caps on the fed-forward reference speed: the Panda's Cartesian limits (Franka Control
+    # Interface documentation, "Limits for Panda": 1.7 m/s translation, 2.5 rad/s rotation).
+    max_feedforward_lin_speed: float = 1.7  # [m/s]
+    max_feedforward_rot_speed: float = 2.5  # [rad/s]
+    # Low-pass on the fed-forward velocity (2nd-order Butterworth, at the operator rate) [Hz]:
+    # a backward difference of the references turns the sensors' sample-to-sample noise into
+    # velocity noise (0.3 deg of IMU noise per sample reads as ~0.4 rad/s); voluntary arm
+    # movements stay below it. 0: no filter.
+    feedforward_cutoff_hz: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in ("damping_ratio", "max_lin_inertia", "max_rot_inertia"):
+        for name in (
+            "damping_ratio",
+            "max_lin_inertia",
+            "max_rot_inertia",
+            "max_feedforward_lin_speed",
+            "max_feedforward_rot_speed",
+        ):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"ImpedanceConfig.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("null_stiffness", "null_damping"):
+        for name in ("null_stiffness", "null_damping", "feedforward_cutoff_hz"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"ImpedanceConfig.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -248,6 +280,9 @@ class CartesianImpedance:
         self._gear = model.actuator_gear[self._imp].reshape(n, 6, 6)  # views into the model
         self._bias = model.actuator_biasprm[self._imp]
         self._bias_k, self._bias_d = self._bias[:, 1], self._bias[:, 2]
+        self._bias_v = self._bias[:, 0]  # d_i e_i . x_d' (the references' velocity, fed forward)
+        self._ref_vel = np.zeros((n, 6))  # x_d' in the target frame [m/s, rad/s]
+        self._dq, self._q_inv, self._q_rel = np.empty(3), np.empty(4), np.empty(4)
         # Fixed views of the working arrays, so a step allocates no view objects for them.
         self._R_tw = self._R.reshape(n, 1, 3, 3).transpose(0, 1, 3, 2)  # R^T per arm
         self._jac_blocks = self._jac.reshape(n, 2, 3, nv)  # [arm, translation|rotation]
@@ -283,6 +318,12 @@ class CartesianImpedance:
         self.gains = np.zeros((n, 6))
         self.damping = np.zeros((n, 6))
         self.gears = self._eye
+        #: The references' velocity x_d' fed forward at the last command, per arm, in the
+        #: target frame: [m/s] x3, then [rad/s] x3 (zero until a second command).
+        self.reference_velocity = np.zeros((n, 6))
+        self._last_refs: list[tuple[np.ndarray, np.ndarray]] | None = None
+        self._last_time = 0.0
+        self._lp_state: tuple[np.ndarray, np.ndarray] | None = None  # the low-pass's z1, z2
 
     def side_index(self, side: str) -> int:
         try:
@@ -341,6 +382,12 @@ class CartesianImpedance:
         damping *= 2.0 * config.damping_ratio
         np.negative(gains.reshape(-1), out=self._bias_k)
         np.negative(damping.reshape(-1), out=self._bias_d)
+        ref_vel = self._reference_velocity(data, arm_targets)
+        # biasprm[0] = d_i e_i . x_d' (rows e_i: identity for a diagonal K)
+        if diagonal:
+            self._bias_v[:] = (damping * ref_vel).reshape(-1)
+        else:
+            self._bias_v[:] = (damping * np.einsum("aij,aj->ai", rows, ref_vel)).reshape(-1)
 
         # Posture spring projected on the null space of each arm's Jacobian.
         null = self._null_vectors(jac)
@@ -353,6 +400,57 @@ class CartesianImpedance:
             posture[:, 2] = -config.null_damping
 
         self.gains, self.damping, self.gears, self.null = gains, damping, rows, null
+
+    def _reference_velocity(self, data: mujoco.MjData, arm_targets: list[ArmTargets]) -> np.ndarray:
+        """x_d' per arm in the target frame (module docstring), (n, 6); remembers the refs."""
+        ref_vel, last = self._ref_vel, self._last_refs
+        period = data.time - self._last_time
+        config = self.config
+        if config.reference_velocity_feedforward and last is not None and period > 0.0:
+            for a, t in enumerate(arm_targets):
+                prev_pos, prev_quat = last[a]
+                # R_d^T (p_d(k) - p_d(k-1)): self._R[a] holds R_d row-major.
+                ref_vel[a, :3] = self._R[a].reshape(3, 3).T @ (t.pos - prev_pos)
+                # log(q_d(k-1)^-1 q_d(k)), the short way (q and -q are the same rotation)
+                mujoco.mju_negQuat(self._q_inv, prev_quat)
+                mujoco.mju_mulQuat(self._q_rel, self._q_inv, np.asarray(t.quat_wxyz, dtype=float))
+                if self._q_rel[0] < 0.0:
+                    np.negative(self._q_rel, out=self._q_rel)
+                mujoco.mju_quat2Vel(self._dq, self._q_rel, 1.0)
+                ref_vel[a, 3:] = self._dq
+            ref_vel /= period
+            self._low_pass(ref_vel, period)
+            for part, cap in (
+                (ref_vel[:, :3], config.max_feedforward_lin_speed),
+                (ref_vel[:, 3:], config.max_feedforward_rot_speed),
+            ):
+                speed = np.sqrt((part * part).sum(axis=1, keepdims=True))
+                np.multiply(part, np.minimum(1.0, cap / np.maximum(speed, 1e-300)), out=part)
+        else:  # first command (or the clock went back: MuJoCo reset itself): start afresh
+            ref_vel[:] = 0.0
+            self._lp_state = None
+        self._last_refs = [
+            (np.array(t.pos, dtype=float), np.array(t.quat_wxyz, dtype=float)) for t in arm_targets
+        ]
+        self._last_time = data.time
+        self.reference_velocity = ref_vel.copy()
+        return ref_vel
+
+    def _low_pass(self, x: np.ndarray, period: float) -> None:
+        """``x`` through the fed-forward velocity's low-pass, in place (primed with the first
+        difference, so a ramp passes without a start-up transient)."""
+        cutoff = self.config.feedforward_cutoff_hz
+        if cutoff <= 0.0 or cutoff >= 0.5 / period:
+            return
+        from bimanual_gym.interface.emg import butterworth2
+
+        (b0, b1, b2), (_, a1, a2) = butterworth2("lowpass", cutoff, 1.0 / period)
+        if self._lp_state is None:  # the DC steady state of direct form II transposed
+            self._lp_state = ((1.0 - b0) * x, (b2 - a2) * x)
+        z1, z2 = self._lp_state
+        y = b0 * x + z1
+        self._lp_state = (b1 * x - a1 * y + z2, b2 * x - a2 * y)
+        x[:] = y
 
     def reference_names(self, side: str) -> tuple[str, ...]:
         """Names of one arm's reference row: pose, then K (6x6, row-major)."""

@@ -7,9 +7,10 @@ would produce them:
 
 * IMU quaternions: :meth:`MyoArmbands.action_for` (human-arm inverse kinematics of the env's
   own anthropometry, so the env decodes exactly the held hand pose, for reachable poses);
-* upper-arm EMG: all 8 envelopes at ``level · a_max / 8`` with the arm's calibrated a_max, so the
-  decoded stiffness index s_a of 000 eq. 2 equals the level (envelopes are clipped to 1, which
-  only a calibration with a_max > 8 reaches);
+* upper-arm EMG: all 8 envelopes at ``(a_rest + level · (a_max - a_rest)) / 8`` with the arm's
+  calibrated a_max and rest floor (``ArmCalibration.upper_arm_total``), so the decoded stiffness
+  index s_a of 000 eq. 2 equals the level (envelopes are clipped to 1, which only a calibration
+  with a_max > 8 reaches);
 * forearm EMG: ``OperatorParams.forearm_pattern(gesture)`` of the simulated operator
   (policies/human_model.py), which the default gesture relay (000 §II-C) reads as that gesture.
 
@@ -85,7 +86,7 @@ class HandTeleop:
             side: (layout.slice(f"{side}/upper_arm_emg"), layout.slice(f"{side}/forearm_emg"))
             for side in self.sides
         }
-        self._a_max = {side: interface.config.arm(side).a_max for side in self.sides}
+        self._calibration = {side: interface.config.arm(side) for side in self.sides}
         self.reset()
 
     def reset(self) -> None:
@@ -139,7 +140,7 @@ class HandTeleop:
             {s: (self.pos[s], self.quat_wxyz[s]) for s in self.sides}
         )
         for side, (upper, forearm) in self._emg.items():
-            level = self.stiffness[side] * self._a_max[side] / EMG_CHANNELS
+            level = self._calibration[side].upper_arm_total(self.stiffness[side]) / EMG_CHANNELS
             action[upper] = min(level, 1.0)
             action[forearm] = np.clip(self.params.forearm_pattern(self.gesture[side]), 0.0, 1.0)
         return action

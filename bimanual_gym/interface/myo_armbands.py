@@ -20,6 +20,17 @@ of the step where it happens):
   of the task's home hand pose.
 * EMG envelope (each channel on its own): a dropout when non-finite or outside [0, 1] (a spike
   beyond full scale); the channel keeps its last valid value (0 before the first).
+
+Engage (bumpless start; not in 000, whose subjects start at the robots' pose). At an arm's first
+sample with all three IMU segments valid, and again after its IMUs were out (any segment a
+dropout) for ``ENGAGE_AFTER_DROPOUT_S`` or longer, the decoded hand pose does not jump to the
+operator's: it moves from the pose it held (the home posture before the first sample, the last
+pose during a dropout: where the reference, and so the robot, was) to the operator's live pose
+along a minimum-jerk blend, ``p = p_0 + s(t/T) (p_op(t) - p_0)`` (orientation: the same fraction
+of the rotation from q_0 to q_op(t)). T is the time a minimum-jerk move at peak speed
+``ENGAGE_SPEED_M_S`` (and ``ENGAGE_ANGULAR_SPEED_RAD_S``) takes over the gap at the start,
+``T = 1.875 max(d / v, θ / ω)`` (1.875: the profile's peak over mean speed); a gap one sample
+covers (T <= the sample period) is taken at once.
 """
 
 from __future__ import annotations
@@ -32,6 +43,7 @@ import numpy as np
 
 from bimanual_gym.autonomy import IndependentDualArm
 from bimanual_gym.channels import ChannelLayout, quat, values
+from bimanual_gym.geometry import quat_angle, quat_mul, rotvec_between, rotvec_to_quat
 from bimanual_gym.interface.arm_kinematics import (
     Anthropometry,
     ImuMounting,
@@ -44,29 +56,57 @@ from bimanual_gym.interface.operator_state import (
     operator_state_layout,
     operator_state_row,
 )
-from bimanual_gym.interface.stiffness import calibrate_a_max, stiffness_index
+from bimanual_gym.interface.stiffness import (
+    calibrate_a_max,
+    calibrate_rest_floor,
+    stiffness_index,
+)
+from bimanual_gym.trajectory import min_jerk
 
 SIDES = ("left", "right")
 SEGMENTS = ("upper_arm", "forearm", "hand")
 EMG_CHANNELS = 8  # one Myo armband
 # Myo IMU rate: "Operator channels arrive at the sensor rate (Myo IMU 50 Hz)" (DESIGN.md).
 MYO_SAMPLE_PERIOD_S = 0.02
-# Nominal user without calibration: each upper-arm channel's envelope at maximal co-contraction
-# is 0.5 of full scale, so a_max = 8 x 0.5 (eq. 2). Real users: ArmCalibration.from_recordings.
-NOMINAL_A_MAX = EMG_CHANNELS * 0.5
+# Nominal user without calibration: each upper-arm pod's envelope at maximal co-contraction is
+# 0.0625 of full scale, so a_max = 8 x 0.0625 = 0.5 (eq. 2): the middle of the a_max of real Myo
+# sessions through the front end of interface/emg.py, 0.4-0.67 (issue 12; the int8 raw stream
+# uses a small part of its range). Real users: ArmCalibration.from_recordings.
+NOMINAL_A_MAX = EMG_CHANNELS * 0.0625
+# Engage (module docstring): peak speed of the blend, ISO 10218-1:2011 §5.6's "reduced speed"
+# of a robot beside a person (250 mm/s); the angular one is ours (a 0.11 m palm turning at
+# 1 rad/s moves its fingertips at about that speed).
+ENGAGE_SPEED_M_S = 0.25
+ENGAGE_ANGULAR_SPEED_RAD_S = 1.0
+# A dropout this long re-engages the arm: the stale-sample age of the input sources
+# (inputs.source.DEFAULT_MAX_AGE_S), beyond which a held sample is no longer the operator's.
+ENGAGE_AFTER_DROPOUT_S = 0.25
 
 
 @dataclass(frozen=True)
 class ArmCalibration:
-    """One arm's per-session calibration: a_max (000 eq. 2), gesture channels, IMU mounting."""
+    """One arm's per-session calibration: a_max (000 eq. 2), the rest floor a_rest (an
+    extension of 000: :func:`~bimanual_gym.interface.stiffness.calibrate_rest_floor`; 0 is
+    000's eq. 2), gesture channels, IMU mounting."""
 
     a_max: float = NOMINAL_A_MAX
     gestures: GestureCalibration = field(default_factory=GestureCalibration)
     mounting: ImuMounting = field(default_factory=ImuMounting)
+    a_rest: float = 0.0
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.a_max) and self.a_max > 0.0):
             raise ValueError(f"a_max must be finite and > 0, got {self.a_max}")
+        if not (np.isfinite(self.a_rest) and 0.0 <= self.a_rest < self.a_max):
+            raise ValueError(
+                f"need 0 <= a_rest < a_max, got a_rest={self.a_rest}, a_max={self.a_max}: a "
+                "resting level at or above the stiffening trial's is not a rest recording"
+            )
+
+    def upper_arm_total(self, stiffness_index: float) -> float:
+        """Σ_i a_i [full-scale units] that decodes to ``stiffness_index`` (inverse of eq. 2
+        with the rest floor)."""
+        return self.a_rest + stiffness_index * (self.a_max - self.a_rest)
 
     @classmethod
     def from_recordings(
@@ -78,14 +118,18 @@ class ArmCalibration:
         *,
         settle_samples: int | None = None,
         a_max_hold_samples: int = 1,
+        rest_upper_arm_emg: np.ndarray | None = None,
     ) -> ArmCalibration:
         """Calibrate from 000 §IV-A's stiffening trial and a labelled gesture recording
         (``settle_samples``: see :func:`~bimanual_gym.interface.gestures.calibrate_gestures`,
         None: its default; ``a_max_hold_samples``: ``hold_samples`` of
-        :func:`~bimanual_gym.interface.stiffness.calibrate_a_max`)."""
+        :func:`~bimanual_gym.interface.stiffness.calibrate_a_max`; ``rest_upper_arm_emg``
+        (T, 8): the upper-arm envelopes of the relaxed arm, for the rest floor a_rest; None:
+        no floor, 000's eq. 2)."""
         from bimanual_gym.interface.gestures import SETTLE_SAMPLES, calibrate_gestures
 
         return cls(
+            a_rest=0.0 if rest_upper_arm_emg is None else calibrate_rest_floor(rest_upper_arm_emg),
             a_max=calibrate_a_max(stiffening_upper_arm_emg, a_max_hold_samples),
             gestures=calibrate_gestures(
                 gesture_forearm_emg,
@@ -98,11 +142,13 @@ class ArmCalibration:
 
 @dataclass(frozen=True)
 class MyoConfig:
-    """Everything the interface model knows about the user."""
+    """Everything the interface model knows about the user; ``engage``: the bumpless engage of
+    the module docstring (False: the decoded pose is the operator's from the first sample)."""
 
     anthropometry: Anthropometry = field(default_factory=Anthropometry)
     left: ArmCalibration = field(default_factory=ArmCalibration)
     right: ArmCalibration = field(default_factory=ArmCalibration)
+    engage: bool = True
 
     def arm(self, side: str) -> ArmCalibration:
         if side not in SIDES:
@@ -234,6 +280,13 @@ class MyoArmbands:
         for relay in self._relays.values():
             relay.reset()
         self._decoded: tuple[object, list[float]] = (None, [])
+        # Engage state per side (module docstring): ever live, samples since last live, the
+        # pose decoded last, and the blend in progress (p_0, q_0, elapsed [s], T [s]) or None.
+        self._live = dict.fromkeys(SIDES, False)
+        self._out = dict.fromkeys(SIDES, 0)
+        self._last_pose = {side: (list(p), list(q)) for side, (p, q) in self._home.items()}
+        self._engage: dict[str, list | None] = dict.fromkeys(SIDES, None)
+        self._bad_quats: list[int] = []  # first channels of the IMU quaternions out this sample
 
     def sanitize(self, action: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
         """Replace dropouts by held values (see the module docstring); returns (clean, faults)."""
@@ -248,6 +301,7 @@ class MyoArmbands:
         values = a.tolist()
         held = self._held
         bad: list[int] = []
+        bad_quats = self._bad_quats = []
         for i in self._quat_starts:
             w, x, y, z = values[i : i + 4]
             n2 = w * w + x * x + y * y + z * z  # inf or NaN for non-finite input
@@ -257,6 +311,7 @@ class MyoArmbands:
             else:
                 values[i : i + 4] = held[i : i + 4]
                 bad += range(i, i + 4)
+                bad_quats.append(i)
         for i in self._emg_channels:
             if not 0.0 <= values[i] <= 1.0:  # False for NaN
                 values[i] = held[i]
@@ -265,6 +320,44 @@ class MyoArmbands:
         if not bad:
             return values, ()
         return values, tuple(self.action_names[i] for i in sorted(bad))
+
+    def _engaged_pose(
+        self, side: str, imu: slice, pos: list[float], quat_wxyz: list[float]
+    ) -> tuple[list[float], list[float]]:
+        """The hand pose after the engage blend (module docstring); updates its state."""
+        live = not any(imu.start <= i < imu.stop for i in self._bad_quats)
+        if live:
+            out = self._out[side]
+            if not self._live[side] or out * self.sample_period_s >= ENGAGE_AFTER_DROPOUT_S:
+                p0, q0 = self._last_pose[side]
+                gap = math.dist(p0, pos)
+                turn = quat_angle(np.array(q0), np.array(quat_wxyz))
+                duration = 1.875 * max(gap / ENGAGE_SPEED_M_S, turn / ENGAGE_ANGULAR_SPEED_RAD_S)
+                if duration > self.sample_period_s:
+                    self._engage[side] = [p0, q0, 0.0, duration]
+            self._live[side], self._out[side] = True, 0
+        else:
+            self._out[side] += 1
+        blend = self._engage[side]
+        if blend is not None:
+            p0, q0, elapsed, duration = blend
+            elapsed += self.sample_period_s
+            if elapsed >= duration:
+                self._engage[side] = None
+            else:
+                blend[2] = elapsed
+                s, _ = min_jerk(elapsed / duration)
+                pos = [a + s * (b - a) for a, b in zip(p0, pos, strict=True)]
+                q0 = np.array(q0)
+                turn = rotvec_between(np.array(quat_wxyz), q0)
+                quat_wxyz = quat_mul(rotvec_to_quat(s * turn), q0).tolist()
+        self._last_pose[side] = (pos, quat_wxyz)
+        return pos, quat_wxyz
+
+    @property
+    def engaging(self) -> dict[str, bool]:
+        """Per side: is the engage blend (module docstring) in progress?"""
+        return {side: self._engage[side] is not None for side in SIDES}
 
     def decode(self, action: np.ndarray) -> tuple[dict[str, OperatorState], tuple[str, ...]]:
         """One operator sample → (state per arm, names of the channels that were dropouts)."""
@@ -282,11 +375,13 @@ class MyoArmbands:
                     for c in mounting.segment_quat(np.array(quats[4 * k : 4 * k + 4]), segment)
                 ]
             pos, quat_wxyz = hand_pose_floats(self._shoulder_xyz[side], quats, anthropometry)
+            if self.config.engage:
+                pos, quat_wxyz = self._engaged_pose(side, imu, pos, quat_wxyz)
             gestures = calibration.gestures
             forearm = values[forearm_emg]
-            s_a = stiffness_index(values[upper_emg], calibration.a_max)
+            s_a = stiffness_index(values[upper_emg], calibration.a_max, calibration.a_rest)
             gesture = self._relays[side].update(
-                forearm[gestures.extend_channel], forearm[gestures.close_channel]
+                forearm[gestures.extend_channel], forearm[gestures.close_channel], forearm
             )
             states[side] = OperatorState(
                 hand_pos=np.array(pos),

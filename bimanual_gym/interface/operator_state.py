@@ -32,7 +32,7 @@ def operator_state_layout(side: str) -> ChannelLayout:
             vec3(f"operator/{side}/hand_pos", unit="m (world)"),
             quat(f"operator/{side}/hand_quat"),
             scalar(f"operator/{side}/stiffness_index", 0.0, 1.0, unit="s_a, 000 eq. 2"),
-            scalar(f"operator/{side}/gesture", 0.0, 2.0, unit="0 rest, 1 fist, 2 spread"),
+            scalar(f"operator/{side}/gesture", 0.0, 3.0, unit="0 rest, 1 fist, 2 spread, 3 other"),
         ]
     )
 

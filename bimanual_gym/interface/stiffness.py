@@ -45,8 +45,39 @@ def calibrate_a_max(envelopes: np.ndarray, hold_samples: int = 1) -> float:
     return a_max
 
 
-def stiffness_index(activations: np.ndarray, a_max: float) -> float:
-    """Arm stiffness index s_a = Σ_i a_i / a_max, 000 eq. 2, clipped to [0, 1].
+# The rest floor a_rest of a resting recording: this percentile of its summed activity, so a
+# relaxed arm reads s_a = 0 (k_min) for all but its 5 % highest samples.
+REST_FLOOR_PERCENTILE = 95.0
+
+
+def calibrate_rest_floor(envelopes: np.ndarray) -> float:
+    """a_rest: the summed activity Σ_i a_i(t) of a relaxed arm (extension of 000 eq. 2).
+
+    Real sEMG never reads zero at rest (electrode noise, postural tone): on real Myo armbands
+    the resting sum is 0.11-0.27 of a per-session a_max (issue 12), so eq. 2 alone commands
+    155-236 N/m instead of k_min = 100 N/m to a relaxed arm. The floor is the
+    ``REST_FLOOR_PERCENTILE`` (95th) percentile of the sum over a recording of the relaxed arm
+    and is subtracted before the normalisation (:func:`stiffness_index`).
+
+    Args:
+        envelopes: shape (T, n), the upper-arm envelopes [full-scale units] of the relaxed arm.
+
+    Returns:
+        a_rest [full-scale units], >= 0.
+    """
+    a = np.asarray(envelopes, dtype=float)
+    if a.ndim != 2 or a.size == 0:
+        raise ValueError(f"envelopes must have shape (T, n) with T, n > 0, got {a.shape}")
+    if not np.all(np.isfinite(a)) or np.any(a < 0.0):
+        raise ValueError("envelopes must be finite and non-negative (rectified activity)")
+    return float(np.percentile(a.sum(axis=1), REST_FLOOR_PERCENTILE))
+
+
+def stiffness_index(activations: np.ndarray, a_max: float, a_rest: float = 0.0) -> float:
+    """Arm stiffness index s_a = (Σ_i a_i - a_rest) / (a_max - a_rest), clipped to [0, 1].
+
+    000 eq. 2 is ``a_rest = 0`` (the default); a rest floor (:func:`calibrate_rest_floor`,
+    an extension of 000) maps a relaxed arm to s_a = 0 and a maximal co-contraction still to 1.
 
     Eq. 3 (0 ≤ s_a ≤ 1) holds by construction only over the calibration recording; live activity
     can exceed it (a harder contraction, a shifted armband), so the index is clipped to keep eq. 3
@@ -55,9 +86,12 @@ def stiffness_index(activations: np.ndarray, a_max: float) -> float:
     Args:
         activations: shape (n,), the current envelopes a_i(t) [full-scale units].
         a_max: from :func:`calibrate_a_max` [full-scale units], > 0.
+        a_rest: the rest floor [full-scale units], 0 <= a_rest < a_max.
     """
     if not 0.0 < a_max < math.inf:
         raise ValueError(f"a_max must be positive and finite, got {a_max!r}")
+    if not 0.0 <= a_rest < a_max:
+        raise ValueError(f"need 0 <= a_rest < a_max, got a_rest={a_rest!r}, a_max={a_max!r}")
     total = (
         float(sum(activations))
         if isinstance(activations, list)
@@ -65,7 +99,7 @@ def stiffness_index(activations: np.ndarray, a_max: float) -> float:
     )
     if not math.isfinite(total):
         raise ValueError("activations contain non-finite values")
-    return min(1.0, max(0.0, total / a_max))
+    return min(1.0, max(0.0, (total - a_rest) / (a_max - a_rest)))
 
 
 @dataclass(frozen=True)

@@ -50,7 +50,11 @@ class OperatorParams:
     armband_rotation: int = 0  # forearm armband rotated by this many pods
     grasp_cocontraction: float = 0.6  # fraction of maximal co-contraction while holding
     relaxed_cocontraction: float = 0.10
-    squeeze_depth_m: float = 0.04  # how far inside the box faces the operator presses
+    # How far inside the box faces the operator presses. 5 cm: with the references' velocity
+    # fed forward (control/impedance.py) the arms follow the hands' motor noise instead of
+    # low-passing it behind a 0.26 s lag, and 4 cm then lost the grip in 20 of 50 BoxPickPlace
+    # episodes (both pads' force dropping to 0 as the hands' independent noise parted them).
+    squeeze_depth_m: float = 0.05
     seed: int = 0  # the subject's fixed traits (channel gains)
 
     def __post_init__(self) -> None:
@@ -127,9 +131,9 @@ def sample_population(
                 movement_time_scale=1.4 - 0.5 * skill,
                 tremor_m=base.tremor_m * (1.5 - skill),
                 noise_per_speed=base.noise_per_speed * (1.6 - skill),
-                # Grip habits spread around the default subject's (0.6, 4 cm).
+                # Grip habits spread around the default subject's (0.6, 5 cm).
                 grasp_cocontraction=float(rng.uniform(0.45, 0.75)),
-                squeeze_depth_m=float(rng.uniform(0.03, 0.05)),
+                squeeze_depth_m=float(rng.uniform(0.04, 0.06)),
                 armband_rotation=int(rng.integers(0, N_EMG)),
                 seed=int(rng.integers(0, 2**31)) + i,
             )
