@@ -311,3 +311,29 @@ def test_mounting_bad_inputs() -> None:
         ImuMounting(hand_mount_quat_wxyz=(2.0, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="lack segment 'hand'"):
         calibrate_mounting({"upper_arm": I4, "forearm": I4}, {s: I4 for s in SEGMENTS})
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_readings_in_xyzw_order_are_named_in_the_two_pose_calibration(seed: int) -> None:
+    """A stream in xyzw order read as wxyz put the hands 82-98 cm off (issue 12); the two poses'
+    turn gives it away (in 200 of 200 random subjects in a trial), and the error says so."""
+    rng = np.random.default_rng(seed)
+    headings = {s: rng.uniform(-math.pi, math.pi) for s in SEGMENTS}
+    mounts = {s: _random_quat(rng) for s in SEGMENTS}
+
+    def reading(segment_quat, s):
+        heading = axis_angle_to_quat([0.0, 0.0, 1.0], headings[s])
+        return quat_mul(quat_conj(heading), quat_mul(segment_quat, mounts[s]))
+
+    forward = {s: I4 for s in SEGMENTS}
+    down = {s: axis_angle_to_quat([0.0, 1.0, 0.0], math.pi / 2) for s in SEGMENTS}
+    as_xyzw = {  # what an xyzw stream's columns hold
+        name: {s: reading(pose[s], s)[[1, 2, 3, 0]] for s in SEGMENTS}
+        for name, pose in (("forward", forward), ("down", down))
+    }
+    with pytest.raises(ValueError, match=r"read as xyzw .*q_wxyz = q_xyzw\[\[3, 0, 1, 2\]\]"):
+        calibrate_mounting(as_xyzw["forward"], forward, (as_xyzw["down"], down))
+    reordered = {k: {s: q[[3, 0, 1, 2]] for s, q in v.items()} for k, v in as_xyzw.items()}
+    mounting = calibrate_mounting(reordered["forward"], forward, (reordered["down"], down))
+    for s in SEGMENTS:
+        assert _same_rotation(mounting.mount_quat_wxyz(s), mounts[s], 1e-9)

@@ -13,7 +13,7 @@ import pytest
 from bimanual_gym.envs.box_pick_place import BoxPickPlace
 from bimanual_gym.geometry import axis_angle_to_quat, mat_to_quat, quat_angle, quat_mul, rot_y
 from bimanual_gym.interface.arm_kinematics import Anthropometry
-from bimanual_gym.interface.gestures import Gesture, GestureCalibration
+from bimanual_gym.interface.gestures import Gesture, GestureCalibration, GestureRelay
 from bimanual_gym.interface.myo_armbands import (
     NOMINAL_A_MAX,
     ArmCalibration,
@@ -548,3 +548,61 @@ def test_engage_off_and_a_start_at_home_take_the_pose_at_once():
     far = off.action_for(_poses_moved(home, np.array([0.0, 0.0, 0.2])))
     states, _ = off.decode(far)
     np.testing.assert_allclose(states["left"].hand_pos, home["left"][0] + [0, 0, 0.2], atol=1e-9)
+
+
+# -- uncalibrated on real EMG (issue 12, point 6) -------------------------------------------------
+
+
+def _real_looking_actions(myo, n=5):
+    from real_myo import RealSubject, motion_recording, rest_recording
+
+    subject = RealSubject(7)
+    upper, forearm = rest_recording(subject, 0.5), motion_recording(subject, "rest", 0.5)
+    for k in range(n):
+        action = identity_action(myo)
+        for side in SIDES:
+            action[myo.layout.slice(f"{side}/upper_arm_emg")] = upper[4 * k]
+            action[myo.layout.slice(f"{side}/forearm_emg")] = forearm[4 * k]
+        yield action
+
+
+def test_uncalibrated_arm_on_real_looking_emg_warns_once():
+    import warnings
+
+    myo = interface()
+    with pytest.warns(UserWarning, match="nominal EMG calibration") as record:
+        for action in _real_looking_actions(myo):
+            myo.decode(action)
+    assert len([w for w in record if "nominal EMG" in str(w.message)]) == 1
+    calibrated = interface(
+        left=ArmCalibration(a_max=0.6, a_rest=0.1), right=ArmCalibration(a_max=0.7)
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for action in _real_looking_actions(calibrated):
+            calibrated.decode(action)
+        # Channels as a gamepad makes them (equal upper-arm envelopes, held): no warning.
+        teleop = interface()
+        action = identity_action(teleop)
+        for level in (0.1, 0.2, 0.3):
+            action[teleop.layout.slice("left/upper_arm_emg")] = level
+            action[teleop.layout.slice("left/forearm_emg")] = [0.03 + level] + [0.03] * 7
+            teleop.decode(action)
+
+
+def test_nominal_defaults_fit_a_real_myo():
+    """The uncalibrated relay and a_max on real-looking EMG (fists 0.10-0.16 of full scale, rest
+    0.010-0.025): rest, fist and spread are read as such (th_max 0.30 read every fist as rest)."""
+    from real_myo import RealSubject, motion_recording
+
+    for seed in range(3):
+        subject = RealSubject(seed)
+        relay = GestureRelay(GestureCalibration())
+        for motion, gesture in (
+            ("rest", Gesture.REST),
+            ("fist", Gesture.FIST),
+            ("spread", Gesture.SPREAD),
+        ):
+            live = [relay.update_from_envelope(row) for row in motion_recording(subject, motion)]
+            assert np.mean(np.array(live) == gesture) >= 0.95, (seed, motion)
+    assert 0.4 <= NOMINAL_A_MAX <= 0.67

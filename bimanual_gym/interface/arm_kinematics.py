@@ -367,7 +367,7 @@ def calibrate_mounting(
             for segment in SEGMENTS:
                 if segment not in quats:
                     raise ValueError(
-                        f"pose {k + 1}: the {name} lack segment {segment!r}; needed: "
+                        f"pose {k + 1}: the {name} (wxyz) lack segment {segment!r}; needed: "
                         f"{', '.join(SEGMENTS)}, given: {', '.join(map(str, quats))}"
                     )
         for segment in SEGMENTS:
@@ -398,23 +398,38 @@ def _heading_from_two_poses(segment: str, readings: list[tuple[np.ndarray, np.nd
         raise ValueError(
             f"{segment}: the reference poses differ by {horizontal:.2f} rad about a horizontal "
             f"axis (need >= {_MIN_HORIZONTAL_TURN_RAD}); the IMU's heading is not observable — "
-            "use e.g. arms stretched forward, then hanging down"
+            "use e.g. arms stretched forward, then hanging down (quaternions read as wxyz)"
         )
     if _norm(r_w) > _MAX_TURN_RAD:
         raise ValueError(
             f"{segment}: the reference poses are {_norm(r_w):.2f} rad apart, too close to a half "
             "turn (the heading is then ambiguous by π); use poses about 90° apart, e.g. arms "
-            "stretched forward, then hanging down"
+            "stretched forward, then hanging down (quaternions read as wxyz)"
         )
-    angle_gap = abs(_norm(r_w) - _norm(r_s))
-    vertical_gap = abs(r_w[2] - r_s[2])
-    if max(angle_gap, vertical_gap) > _POSE_CONSISTENCY_TOL_RAD:
+    if _pose_gap(r_w, r_s) > _POSE_CONSISTENCY_TOL_RAD:
+        # A stream in xyzw order (scipy's, ROS's) read as wxyz turns by other angles; say so
+        # when the readings reordered would agree.
+        xyzw = [q[[3, 0, 1, 2]] for q in (s1, s2)]
+        as_xyzw = _pose_gap(r_w, rotvec_between(xyzw[1], xyzw[0])) <= _POSE_CONSISTENCY_TOL_RAD
         raise ValueError(
             f"{segment}: the sensor turned {_norm(r_s):.2f} rad (vertical part {r_s[2]:.2f}) "
             f"between the poses, the stated segment orientations {_norm(r_w):.2f} rad "
-            f"({r_w[2]:.2f}): not the stated poses, or an IMU frame that is not gravity-aligned"
+            f"({r_w[2]:.2f}), reading every quaternion as wxyz (MuJoCo's order, this package's): "
+            + (
+                "the sensor quaternions agree when read as xyzw (scipy's and ROS's order): "
+                "reorder them to wxyz, q_wxyz = q_xyzw[[3, 0, 1, 2]]"
+                if as_xyzw
+                else "not the stated poses, quaternions in another order, or an IMU frame "
+                "that is not gravity-aligned"
+            )
         )
     return math.atan2(r_s[0] * r_w[1] - r_s[1] * r_w[0], r_s[0] * r_w[0] + r_s[1] * r_w[1])
+
+
+def _pose_gap(r_w: np.ndarray, r_s: np.ndarray) -> float:
+    """How far the sensor's turn between the poses is from the stated one [rad]: the larger of
+    the angle gap and the vertical-part gap (both invariant to the IMU's heading)."""
+    return max(abs(_norm(r_w) - _norm(r_s)), abs(float(r_w[2] - r_s[2])))
 
 
 def _mean_quat(quats: list[np.ndarray]) -> np.ndarray:

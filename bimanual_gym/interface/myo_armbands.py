@@ -36,6 +36,7 @@ covers (T <= the sample period) is taken at once.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -156,6 +157,15 @@ class MyoConfig:
         return getattr(self, side)
 
 
+def _emg_uncalibrated(calibration: ArmCalibration) -> bool:
+    """Is an arm's EMG decoded with the nominal values (no per-session calibration)?"""
+    return (
+        calibration.a_max == NOMINAL_A_MAX
+        and calibration.a_rest == 0.0
+        and calibration.gestures == GestureCalibration()
+    )
+
+
 def myo_layout() -> ChannelLayout:
     """The action layout: per arm 3 IMU quaternions then 2 x 8 EMG envelopes (56 channels)."""
     groups = []
@@ -201,6 +211,9 @@ class MyoArmbands:
             side: self.config.arm(side).mounting == ImuMounting() for side in SIDES
         }
         self._relays = {side: GestureRelay(self.config.arm(side).gestures) for side in SIDES}
+        # Uncalibrated arms are watched for EMG that looks real (see _warn_if_uncalibrated).
+        self._uncalibrated = [side for side in SIDES if _emg_uncalibrated(self.config.arm(side))]
+        self._last_emg: dict[str, list[float]] = {}
         self._shoulders = {side: self.config.anthropometry.shoulder_pos(side) for side in SIDES}
         self._shoulder_xyz = {side: pos.tolist() for side, pos in self._shoulders.items()}
         self._held: list[float] = [0.0] * self.layout.size
@@ -354,6 +367,40 @@ class MyoArmbands:
         self._last_pose[side] = (pos, quat_wxyz)
         return pos, quat_wxyz
 
+    def _warn_if_uncalibrated(self, values: list[float]) -> None:
+        """Warn once when an arm on the nominal EMG calibration gets EMG that looks real.
+
+        Looks real: every one of the arm's 16 envelopes is non-zero and changed since the last
+        sample, and neither armband's 8 are all equal — the noise of real electrodes. The
+        channels a gamepad or SpaceMouse makes (``inputs.teleop``: equal upper-arm envelopes,
+        held between button presses) never do. The nominal a_max and thresholds fit a typical
+        real Myo (module constants), not a given subject: amplitudes differ between people and
+        sessions by a factor of several.
+        """
+        for side in list(self._uncalibrated):
+            _, upper, forearm = self._side_slices[side]
+            emg = values[upper] + values[forearm]
+            last = self._last_emg.get(side)
+            self._last_emg[side] = emg
+            if (
+                last is None
+                or min(emg) <= 0.0
+                or any(a == b for a, b in zip(emg, last, strict=True))
+                or len(set(emg[:EMG_CHANNELS])) == 1
+                or len(set(emg[EMG_CHANNELS:])) == 1
+            ):
+                continue
+            warnings.warn(
+                f"MyoArmbands: the {side} arm runs on the nominal EMG calibration (a_max "
+                f"{NOMINAL_A_MAX}, gesture thresholds of a typical Myo) but its EMG looks like a "
+                "real sensor's; calibrate the subject (ArmCalibration.from_recordings, "
+                "docs/inputs.md) or the stiffness and gestures will not be theirs",
+                UserWarning,
+                stacklevel=3,
+            )
+            self._uncalibrated = []  # once per interface
+            return
+
     @property
     def engaging(self) -> dict[str, bool]:
         """Per side: is the engage blend (module docstring) in progress?"""
@@ -362,6 +409,8 @@ class MyoArmbands:
     def decode(self, action: np.ndarray) -> tuple[dict[str, OperatorState], tuple[str, ...]]:
         """One operator sample → (state per arm, names of the channels that were dropouts)."""
         values, faults = self._sanitized_floats(action)
+        if self._uncalibrated:
+            self._warn_if_uncalibrated(values)
         anthropometry = self.config.anthropometry
         states, row = {}, []
         for side, (imu, upper_emg, forearm_emg) in self._side_slices.items():
