@@ -37,6 +37,7 @@ def test_noiseless_channels_decode_to_the_plan():
     env.reset(seed=0)
     operator.reset(env)
     interface = MyoArmbands(operator.myo_config())
+    interface.reset(env.task.home_hand_poses)  # the plan starts there: nothing to engage
     for step in range(120):
         t = operator.t
         action = operator.act()

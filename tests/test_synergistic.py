@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from bimanual_gym.autonomy import IndependentDualArm
+from bimanual_gym.autonomy import IndependentDualArm, stiffness_matrix
 from bimanual_gym.channels import ChannelLayout, scalar
 from bimanual_gym.envs.box_pick_place import PALMS_FACING
 from bimanual_gym.geometry import adjoint, quat_mul, quat_to_mat, rotvec_to_quat, skew
@@ -215,3 +215,65 @@ def test_wrappers_stack_in_order_and_appear_in_spec():
     # The stub sees the synergistic layer's output, which is what the arms receive.
     assert echo.seen[-1] is not None
     np.testing.assert_array_equal(echo.seen[-1]["left"].pos, env.unwrapped.arm_targets["left"].pos)
+
+
+def _real_subject_session(with_other_motions: bool):
+    """A real-looking subject (tests/real_myo.py: raw int8 200 Hz EMG, rest offsets, armband
+    rotated by 3 pods) calibrated as docs/inputs.md says, then holding the home pose relaxed
+    while the left wrist flexes for 2 s, then spreading the left fingers."""
+    from real_myo import (
+        RealSubject,
+        gesture_session,
+        motion_recording,
+        rest_recording,
+        stiffening_trial,
+    )
+
+    from bimanual_gym.envs import make_box_pick_place
+    from bimanual_gym.interface.myo_armbands import ArmCalibration, MyoConfig
+
+    subject = RealSubject(3, rotation=3)
+    forearm, labels = gesture_session(subject)
+    others = [motion_recording(subject, m) for m in ("wrist_flexion", "wrist_extension")]
+    cal = ArmCalibration.from_recordings(
+        stiffening_trial(subject),
+        forearm,
+        labels,
+        rest_upper_arm_emg=rest_recording(subject),
+        other_motions=others if with_other_motions else (),
+    )
+    env = SynergisticSingleArm(make_box_pick_place(operator=MyoConfig(left=cal, right=cal)))
+    env.reset(seed=0)
+    u = env.unwrapped
+    home = u.home_action()
+    relaxed_upper = rest_recording(subject, 3.0, trial=1)[::4]  # 200 Hz -> 50 Hz
+    left = np.vstack(
+        [
+            motion_recording(subject, "wrist_flexion", 2.0, trial=1)[::4],
+            motion_recording(subject, "spread", 1.0, trial=1)[::4],
+        ]
+    )
+    right = motion_recording(subject, "rest", 3.0, trial=1)[::4]
+    stiffness, switches = [], []
+    for k in range(left.shape[0]):
+        action = home.copy()
+        for side in ("left", "right"):
+            action[u.interface.layout.slice(f"{side}/upper_arm_emg")] = relaxed_upper[k]
+        action[u.interface.layout.slice("left/forearm_emg")] = left[k]
+        action[u.interface.layout.slice("right/forearm_emg")] = right[k]
+        env.step(action)
+        stiffness.append(stiffness_matrix(u.arm_targets["right"])[0, 0])
+        switches.append(env.layer.switches)
+    return np.array(stiffness), np.array(switches)
+
+
+def test_a_real_subjects_wrist_flexion_does_not_switch_the_mode():
+    """Issue 12: calibrated with other motions, 2 s of wrist flexion switch nothing and the
+    finger spread after it switches once; the relaxed arm commands k_min (rest floor)."""
+    stiffness, switches = _real_subject_session(with_other_motions=True)
+    flexion = slice(0, 100)
+    assert switches[flexion].max() == 0
+    assert switches[-1] == 1
+    assert np.median(stiffness) == pytest.approx(100.0)
+    _, plain = _real_subject_session(with_other_motions=False)
+    assert plain[flexion].max() >= 1  # 000's relay: the flexion reads as a spread

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,7 +51,7 @@ from bimanual_gym.interface.arm_kinematics import (
     arm_segments_from_hand,
     hand_pose_floats,
 )
-from bimanual_gym.interface.gestures import GestureCalibration, GestureRelay
+from bimanual_gym.interface.gestures import Gesture, GestureCalibration, GestureRelay
 from bimanual_gym.interface.operator_state import (
     OperatorState,
     operator_state_layout,
@@ -120,13 +120,16 @@ class ArmCalibration:
         settle_samples: int | None = None,
         a_max_hold_samples: int = 1,
         rest_upper_arm_emg: np.ndarray | None = None,
+        other_motions: Sequence[np.ndarray] = (),
+        label_convention: Mapping[int, Gesture | str] | None = None,
     ) -> ArmCalibration:
         """Calibrate from 000 §IV-A's stiffening trial and a labelled gesture recording
         (``settle_samples``: see :func:`~bimanual_gym.interface.gestures.calibrate_gestures`,
         None: its default; ``a_max_hold_samples``: ``hold_samples`` of
         :func:`~bimanual_gym.interface.stiffness.calibrate_a_max`; ``rest_upper_arm_emg``
         (T, 8): the upper-arm envelopes of the relaxed arm, for the rest floor a_rest; None:
-        no floor, 000's eq. 2)."""
+        no floor, 000's eq. 2; ``other_motions`` and ``label_convention``: those of
+        :func:`~bimanual_gym.interface.gestures.calibrate_gestures`)."""
         from bimanual_gym.interface.gestures import SETTLE_SAMPLES, calibrate_gestures
 
         return cls(
@@ -136,6 +139,8 @@ class ArmCalibration:
                 gesture_forearm_emg,
                 gesture_labels,
                 settle_samples=SETTLE_SAMPLES if settle_samples is None else settle_samples,
+                other_motions=other_motions,
+                label_convention=label_convention,
             ),
             mounting=mounting or ImuMounting(),
         )
