@@ -301,3 +301,19 @@ def test_labels_in_another_convention_are_named_in_the_error_and_can_be_mapped()
         calibrate_gestures(envelopes, theirs, label_convention={0: "FIST", 1: "SPREAD"})
     with pytest.raises(ValueError, match="not a gesture"):
         calibrate_gestures(envelopes, theirs, label_convention={0: "CLOSE", 1: "OPEN", 2: "REST"})
+
+
+def test_envelope_for_is_read_as_its_gesture() -> None:
+    """What a gamepad sends for a held gesture decodes to it, for the default calibration and a
+    calibrated subject (rotated armband, other motions' patterns)."""
+    from real_myo import RealSubject, gesture_session, motion_recording
+
+    subject = RealSubject(8, rotation=5)
+    envelopes, labels = gesture_session(subject)
+    others = [motion_recording(subject, m) for m in ("wrist_flexion", "wrist_extension")]
+    for cal in (GestureCalibration(), calibrate_gestures(envelopes, labels, other_motions=others)):
+        relay = GestureRelay(cal)
+        for gesture in (R, F, S, R, S, F):
+            assert relay.update_from_envelope(cal.envelope_for(gesture)) == gesture
+    with pytest.raises(ValueError, match="no envelope"):
+        GestureCalibration().envelope_for(Gesture.OTHER)

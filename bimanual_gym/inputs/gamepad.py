@@ -32,7 +32,6 @@ from bimanual_gym.inputs.teleop import (
     DeviceSource,
     TeleopLimits,
 )
-from bimanual_gym.policies.human_model import OperatorParams
 
 # SDL_GameControllerAxis / SDL_GameControllerButton order (SDL 2), so indices are SDL's own.
 GAMEPAD_AXES = ("left_x", "left_y", "right_x", "right_y", "trigger_left", "trigger_right")
@@ -168,8 +167,7 @@ class PygameGamepad:
 def gamepad_source(
     index: int = 0,
     mapping: DeviceMapping | None = None,
-    params: OperatorParams | None = None,
     limits: TeleopLimits | None = None,
 ) -> DeviceSource:
     """The gamepad at SDL index ``index`` as a channel source (opened at the first reset)."""
-    return DeviceSource(PygameGamepad(index), mapping or gamepad_mapping(), params, limits)
+    return DeviceSource(PygameGamepad(index), mapping or gamepad_mapping(), limits)

@@ -29,7 +29,6 @@ from bimanual_gym.inputs.teleop import (
     DeviceSource,
     TeleopLimits,
 )
-from bimanual_gym.policies.human_model import OperatorParams
 
 SPACEMOUSE_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 SPACEMOUSE_BUTTONS = ("button_0", "button_1", "button_2", "button_3")
@@ -122,8 +121,7 @@ class PySpaceMouse:
 def spacemouse_source(
     device: str | None = None,
     mapping: DeviceMapping | None = None,
-    params: OperatorParams | None = None,
     limits: TeleopLimits | None = None,
 ) -> DeviceSource:
     """The first (or the named) SpaceMouse as a channel source (opened at the first reset)."""
-    return DeviceSource(PySpaceMouse(device), mapping or spacemouse_mapping(), params, limits)
+    return DeviceSource(PySpaceMouse(device), mapping or spacemouse_mapping(), limits)

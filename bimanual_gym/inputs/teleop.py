@@ -11,8 +11,8 @@ would produce them:
   calibrated a_max and rest floor (``ArmCalibration.upper_arm_total``), so the decoded stiffness
   index s_a of 000 eq. 2 equals the level (envelopes are clipped to 1, which only a calibration
   with a_max > 8 reaches);
-* forearm EMG: ``OperatorParams.forearm_pattern(gesture)`` of the simulated operator
-  (policies/human_model.py), which the default gesture relay (000 §II-C) reads as that gesture.
+* forearm EMG: ``GestureCalibration.envelope_for(gesture)`` of the arm's calibration, which its
+  gesture relay (000 §II-C) reads as that gesture (calibrated channels and patterns included).
 
 Each hand's position is kept inside a box around its home position (``reach_m`` half-extents),
 so a held stick cannot walk the hand out of the workspace.
@@ -29,7 +29,6 @@ import numpy as np
 from bimanual_gym.geometry import quat_mul, quat_to_mat, rotvec_to_quat
 from bimanual_gym.interface.gestures import Gesture
 from bimanual_gym.interface.myo_armbands import EMG_CHANNELS
-from bimanual_gym.policies.human_model import OperatorParams
 
 TARGETS = ("left", "right", "both")
 
@@ -58,7 +57,6 @@ class HandTeleop:
     def __init__(
         self,
         env: gym.Env,
-        params: OperatorParams | None = None,
         limits: TeleopLimits | None = None,
     ) -> None:
         u = env.unwrapped
@@ -75,7 +73,6 @@ class HandTeleop:
         self.interface = interface
         self.sides = tuple(u.sides)
         self.action_names = tuple(u.action_names)
-        self.params = params or OperatorParams()
         self.limits = limits or TeleopLimits()
         self._home = {
             s: (np.array(p, dtype=float), np.array(q, dtype=float))
@@ -142,7 +139,8 @@ class HandTeleop:
         for side, (upper, forearm) in self._emg.items():
             level = self._calibration[side].upper_arm_total(self.stiffness[side]) / EMG_CHANNELS
             action[upper] = min(level, 1.0)
-            action[forearm] = np.clip(self.params.forearm_pattern(self.gesture[side]), 0.0, 1.0)
+            gestures = self._calibration[side].gestures
+            action[forearm] = np.clip(gestures.envelope_for(self.gesture[side]), 0.0, 1.0)
         return action
 
     def _clamp(self, side: str, pos: np.ndarray) -> np.ndarray:
@@ -364,7 +362,6 @@ class DeviceSource:
         self,
         reader: DeviceReader | None,
         mapping: DeviceMapping,
-        params: OperatorParams | None = None,
         limits: TeleopLimits | None = None,
     ) -> None:
         if reader is not None and (
@@ -374,7 +371,6 @@ class DeviceSource:
             raise ValueError("the mapping's axis/button names differ from the reader's")
         self.reader = reader
         self.mapping = mapping
-        self.params = params
         self.limits = limits
         self.action_names: tuple[str, ...] = ()
         self._teleop: MappedTeleop | None = None
@@ -385,7 +381,7 @@ class DeviceSource:
         if self.reader is not None and not self._opened:
             self.reader.open()
             self._opened = True
-        self._teleop = MappedTeleop(HandTeleop(env, self.params, self.limits), self.mapping)
+        self._teleop = MappedTeleop(HandTeleop(env, self.limits), self.mapping)
         self.action_names = self._teleop.teleop.action_names
         self.dt = float(env.unwrapped.dt)
 

@@ -140,6 +140,26 @@ class GestureCalibration:
                     f"got {pattern!r}"
                 )
 
+    def envelope_for(self, gesture: Gesture) -> np.ndarray:
+        """Forearm envelopes (8,) [full-scale units] that a relay with this calibration reads as
+        ``gesture`` (REST, FIST or SPREAD): what an input device that holds a gesture (gamepad,
+        SpaceMouse) sends. The resting level (``rest_envelope``, else 0) plus, for a gesture,
+        its pattern (with other motions calibrated; else its channel alone) scaled so that its
+        dominant channel reads 2 th_max."""
+        if gesture not in LABELLED:
+            raise ValueError(f"no envelope for {gesture!r}; valid: {[g.name for g in LABELLED]}")
+        base = np.array(self.rest_envelope) if self.rest_envelope else np.zeros(MYO_N_CHANNELS)
+        if gesture == Gesture.REST:
+            return base
+        channel = self.close_channel if gesture == Gesture.FIST else self.extend_channel
+        if self.other_patterns:
+            fist = gesture == Gesture.FIST
+            pattern = np.array(self.fist_pattern if fist else self.spread_pattern)
+        else:
+            pattern = np.eye(MYO_N_CHANNELS)[channel]
+        level = 2.0 * self.th_max
+        return base + max(0.0, level - base[channel]) / max(pattern[channel], 1e-3) * pattern
+
 
 class GestureRelay:
     """The hysteresis relay of 000 §II-C.
