@@ -358,7 +358,7 @@ def _tracking(feedforward: bool) -> tuple[float, float]:
 
 def test_feeding_the_reference_velocity_forward_cuts_the_tracking_lag():
     """000 eq. 8's D x~' with x~' = x_d' - x': measured 0.26 s lag and 2.0 cm rms error
-    without the references' velocity, 0.06 s and 0.5 cm with it."""
+    without the references' velocity, 0.06 s and 0.7 cm with it."""
     lag_without, rms_without = _tracking(False)
     lag_with, rms_with = _tracking(True)
     assert lag_without >= 0.2
