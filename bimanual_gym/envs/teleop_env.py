@@ -14,6 +14,7 @@ Data flow of one step (DESIGN.md):
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, ClassVar, Protocol
 
 import gymnasium as gym
@@ -24,6 +25,7 @@ from bimanual_gym.autonomy import AutonomyLayer
 from bimanual_gym.channels import ChannelLayout, quat, scalar, values, vec3
 from bimanual_gym.control.impedance import ArmHandles
 from bimanual_gym.envs.scene import build_scene
+from bimanual_gym.interface.operator_command import ArmCommand, Control
 from bimanual_gym.robots.ik import solve_ik
 from bimanual_gym.robots.panda import ArmModel
 
@@ -43,6 +45,19 @@ class Interface(Protocol):
     def reset(self, home_hand_poses: HandPoses) -> None: ...
 
     def action_for(self, hand_poses: HandPoses) -> np.ndarray: ...
+
+    def task_controls(self, side: str) -> tuple[Control, ...]:
+        """What an arm commands besides its pose (gesture, stiffness, buttons)."""
+        ...
+
+    def operator_command(self, env: TeleopEnv) -> dict[str, ArmCommand]:
+        """The decoded state after the last step as task-space commands per arm."""
+        ...
+
+    def channels_for(self, env: TeleopEnv, commands: Mapping[str, ArmCommand]) -> np.ndarray:
+        """The channels of a perfect operator meaning ``commands``: decoding them gives back
+        the commands (the interface's round trip, ``tests/test_task_space.py``)."""
+        ...
 
     def decode(self, action: np.ndarray) -> tuple[dict[str, Any], tuple[str, ...]]: ...
 

@@ -300,6 +300,20 @@ class ImuMounting:
         out = quat_mul(quat_mul(reference, sensor / _norm(sensor)), quat_conj(mount))
         return out / _norm(out)
 
+    def sensor_quat(self, segment_quat_wxyz: np.ndarray, segment: str) -> np.ndarray:
+        """The reading (unit wxyz (4,)) of the sensor on ``segment`` when the segment has the
+        world orientation ``segment_quat_wxyz``: the inverse of :meth:`segment_quat`,
+        R_sensor = (R_align R_z(ψ))⁻¹ R_world_segment R_mount."""
+        seg = np.asarray(segment_quat_wxyz, dtype=float)
+        reference = quat_mul(
+            np.array(self.world_align_quat_wxyz),
+            _heading_quat(getattr(self, f"{segment}_heading_rad")),
+        )
+        out = quat_mul(
+            quat_mul(quat_conj(reference), seg / _norm(seg)), self.mount_quat_wxyz(segment)
+        )
+        return out / _norm(out)
+
 
 def _heading_quat(psi_rad: float) -> np.ndarray:
     """R_z(ψ) as a wxyz quaternion."""

@@ -88,6 +88,7 @@ BUTTON_PRESSED_AT = 0.5
 # Novint Falcon datasheet: 4" x 4" x 4" workspace (±0.0508 m about its centre), peak force
 # "> 2 lbs" (8.9 N). The channel bound adds 1 cm for the device's kinematic calibration.
 FALCON_POS_LIMIT_M = 0.06
+FALCON_WORKSPACE_M = 0.0508  # the 4" cube's half-width (datasheet)
 FALCON_MAX_FORCE_N = 8.9
 # Phantom Omni (SensAble) datasheet: maximum exertable force 3.3 N at the nominal position.
 OMNI_MAX_FORCE_N = 3.3
@@ -513,6 +514,47 @@ class FalconInterface:
         else:
             self._rpy_cmd = self._rpy_raw.copy()
 
+    def channels_for(
+        self,
+        pos_m: np.ndarray,
+        quat_wxyz: np.ndarray,
+        deadman: bool,
+        mode: FalconMode,
+        gripper: bool,
+    ) -> np.ndarray:
+        """The Falcon channels (7,) of a perfect operator who means the left end effector at
+        (``pos_m``, ``quat_wxyz``) in CS0, given this map's state after its last update.
+
+        With the deadman held in an unchanged, anchored mode, the handle goes where eq. 10
+        (position mode: p_f = A⁻¹ (p_d − b)) or eq. 12 (orientation mode: o_f = C⁻¹ (o_d − d),
+        o_d the Z-Y-X angles of ``quat_wxyz`` taken nearest to the current command) gives the
+        meant pose; the other half of the pose is held by the map whatever is meant (the Falcon
+        commands one half at a time). A step that (re)anchors the map — deadman pressed again,
+        mode switched — commands no motion (the map re-anchors at the arm's measured pose), so
+        the handle is put at the workspace centre there. When the meant pose needs the handle
+        beyond the Falcon's workspace the operator clutches: this step releases the deadman with
+        the handle at the centre, the next one presses it again (two steps without motion).
+        """
+        mode = FalconMode(mode)
+        buttons = [
+            float(deadman),
+            float(mode is FalconMode.POSITION),
+            float(mode is FalconMode.ORIENTATION),
+            float(gripper),
+        ]
+        handle = np.zeros(3)
+        if deadman and self._engaged and not self._needs_anchor and mode is self._mode:
+            if mode is FalconMode.POSITION:
+                handle = (np.asarray(pos_m, dtype=float) - self._b) / self._A
+            else:
+                rpy = quat_wxyz_to_rpy(quat_wxyz)
+                rpy = self._rpy_raw + (rpy - self._rpy_raw + math.pi) % (2.0 * math.pi) - math.pi
+                handle = (rpy - self._d) / self._C
+            if np.max(np.abs(handle)) > FALCON_WORKSPACE_M:  # clutch
+                handle = np.zeros(3)
+                buttons[0] = 0.0
+        return np.array([*handle, *buttons])
+
     def hold(self, ee_pos_m: np.ndarray, ee_quat_wxyz: np.ndarray) -> None:
         """Tell the map the arm's measured pose (after each physics step). While disengaged the
         command holds it (where the arm stopped when the deadman was released); when a mode is
@@ -731,6 +773,14 @@ class OmniInterface:
         if self._engaged:
             self._q_cmd = omni_joint_map(clean[self._q_slice], self.E, self.f)
         return self.command(), faults
+
+    def channels_for(self, q_baxter_rad: np.ndarray, deadman: bool, gripper: bool) -> np.ndarray:
+        """The Omni channels (8,) of a perfect operator meaning the right arm at the joint
+        targets ``q_baxter_rad`` (7,): eq. 15 inverted, q_p = Eᵀ (q_d − f) (E has one ±1 per
+        column, so EᵀE = I; the held e0 drops out), clipped to the Omni's joint ranges."""
+        q_p = self.E.T @ (np.asarray(q_baxter_rad, dtype=float) - self.f)
+        lo, hi = np.array(OMNI_JOINT_RANGES_RAD).T
+        return np.array([*np.clip(q_p, lo, hi), float(deadman), float(gripper)])
 
     def command(self) -> OmniCommand:
         """The joint command after the last update."""

@@ -31,19 +31,36 @@ import numpy as np
 from bimanual_gym.autonomy import DirectDeviceMapping
 from bimanual_gym.channels import ChannelLayout, scalar, values, vec3
 from bimanual_gym.interface.haptic_devices import (
+    BAXTER_HELD_JOINT,
     BAXTER_JOINTS,
     OMNI_CENTRE_RAD,
     FalconCommand,
     FalconConfig,
     FalconInterface,
+    FalconMode,
     OmniCommand,
     OmniConfig,
     OmniInterface,
     falcon_layout,
     omni_layout,
 )
+from bimanual_gym.interface.operator_command import ArmCommand, Control, check_controls
+from bimanual_gym.robots.ik import solve_ik
 
 HAPTIC_SAMPLE_PERIOD_S = 0.02  # the env step: 003's PID references at 50 Hz (our choice)
+# What an agent commands per arm besides the pose (Interface.task_controls).
+FALCON_CONTROLS = (
+    Control("deadman", levels=2, unit="1 held"),
+    Control("mode", levels=2, unit="0 position, 1 orientation (003 §IV-C.1)"),
+    Control("gripper", levels=2, unit="1 pressed"),
+)
+OMNI_CONTROLS = (
+    Control("deadman", levels=2, unit="1 held"),
+    Control("gripper", levels=2, unit="1 pressed"),
+)
+# Damped least-squares iterations per step of the Omni's task-space command, warm-started from
+# the current joint command (a step's displacement is small: a few iterations converge).
+IK_ITERATIONS = 50
 
 
 def haptic_state_layout() -> ChannelLayout:
@@ -83,6 +100,7 @@ class HapticDevices:
         self.state_layout = haptic_state_layout()
         self.feedback_layout = haptic_feedback_layout()
         self._n_falcon = self.falcon.layout.size
+        self._scratch: tuple[mujoco.MjModel, mujoco.MjData] | None = None
         self.reset()
 
     def reset(self, home_hand_poses: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None):
@@ -101,6 +119,86 @@ class HapticDevices:
         action = np.zeros(self.layout.size)
         action[self._n_falcon : self._n_falcon + len(OMNI_CENTRE_RAD)] = OMNI_CENTRE_RAD
         return action
+
+    def task_controls(self, side: str) -> tuple[Control, ...]:
+        """Per arm besides the end-effector pose: the Falcon's deadman, mode and gripper
+        buttons (left), the Omni's deadman and gripper (right). Neither family has a stiffness
+        channel: 003's Baxter runs a kinematic PID, not tele-impedance."""
+        if side not in self.sides:
+            raise ValueError(f"unknown side {side!r}; valid sides: {self.sides}")
+        return FALCON_CONTROLS if side == "left" else OMNI_CONTROLS
+
+    def operator_command(self, env: Any) -> dict[str, ArmCommand]:
+        """The devices' commands after the last update, as poses: the Falcon's pose command;
+        the end-effector pose of the Omni's joint command (forward kinematics on ``env``)."""
+        left, right = self.falcon.command(), self.omni.command()
+        pos, quat = self._right_pose(env, right.q_rad)
+        return {
+            "left": ArmCommand(
+                left.pos_m,
+                left.quat_wxyz,
+                {
+                    "deadman": float(left.engaged),
+                    "mode": float(left.mode),
+                    "gripper": float(left.gripper),
+                },
+            ),
+            "right": ArmCommand(
+                pos, quat, {"deadman": float(right.engaged), "gripper": float(right.gripper)}
+            ),
+        }
+
+    def channels_for(self, env: Any, commands: Mapping[str, ArmCommand]) -> np.ndarray:
+        """The channels (15,) of a perfect operator meaning ``commands``: the Falcon's by
+        :meth:`FalconInterface.channels_for`; the Omni's from the right arm's joint targets that
+        put the end effector at the meant pose (damped least-squares IK from the current joint
+        command, e0 held, 003 §IV-C.2) by :meth:`OmniInterface.channels_for`."""
+        left = check_controls("left", commands["left"], FALCON_CONTROLS)
+        right = check_controls("right", commands["right"], OMNI_CONTROLS)
+        falcon = self.falcon.channels_for(
+            commands["left"].pos,
+            commands["left"].quat_wxyz,
+            left["deadman"] >= 1.0,
+            FalconMode(int(left["mode"])),
+            left["gripper"] >= 1.0,
+        )
+        q = self._right_ik(env, commands["right"])
+        omni = self.omni.channels_for(q, right["deadman"] >= 1.0, right["gripper"] >= 1.0)
+        return np.concatenate([falcon, omni])
+
+    def _kinematics(self, env: Any) -> tuple[mujoco.MjData, Any]:
+        """A scratch MjData of the env's model (its own, never the env's) and the right arm."""
+        if self._scratch is None or self._scratch[0] is not env.model:
+            self._scratch = (env.model, mujoco.MjData(env.model))
+        return self._scratch[1], env.arms["right"]
+
+    def _right_pose(self, env: Any, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        data, ids = self._kinematics(env)
+        data.qpos[ids.qpos_ids] = q_rad
+        mujoco.mj_kinematics(env.model, data)
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, data.site_xmat[ids.site_id])
+        return data.site_xpos[ids.site_id].copy(), quat
+
+    def _right_ik(self, env: Any, command: ArmCommand) -> np.ndarray:
+        data, ids = self._kinematics(env)
+        q = self.omni.command().q_rad
+        data.qpos[ids.qpos_ids] = q
+        keep = [i for i in range(len(BAXTER_JOINTS)) if i != BAXTER_HELD_JOINT]
+        q_keep, _ = solve_ik(
+            env.model,
+            data,
+            ids.site_id,
+            ids.qpos_ids[keep],
+            ids.dof_ids[keep],
+            np.asarray(command.pos, dtype=float),
+            np.asarray(command.quat_wxyz, dtype=float),
+            q[keep],
+            iterations=IK_ITERATIONS,
+            tol=1e-8,
+        )
+        q[keep] = q_keep
+        return q
 
     def decode(self, action: np.ndarray) -> tuple[dict[str, Any], tuple[str, ...]]:
         a = np.asarray(action, dtype=np.float64)

@@ -38,7 +38,8 @@ from bimanual_gym.interface.arm_kinematics import (
     arm_segments_from_hand,
     hand_pose_floats,
 )
-from bimanual_gym.interface.gestures import GestureCalibration, GestureRelay
+from bimanual_gym.interface.gestures import Gesture, GestureCalibration, GestureRelay
+from bimanual_gym.interface.operator_command import ArmCommand, Control, check_controls
 from bimanual_gym.interface.operator_state import (
     OperatorState,
     operator_state_layout,
@@ -54,6 +55,11 @@ MYO_SAMPLE_PERIOD_S = 0.02
 # Nominal user without calibration: each upper-arm channel's envelope at maximal co-contraction
 # is 0.5 of full scale, so a_max = 8 x 0.5 (eq. 2). Real users: ArmCalibration.from_recordings.
 NOMINAL_A_MAX = EMG_CHANNELS * 0.5
+# What an agent commands per arm besides the hand pose (Interface.task_controls).
+MYO_CONTROLS = (
+    Control("stiffness", unit="s_a, 000 eq. 2"),
+    Control("gesture", levels=3, unit="0 rest, 1 fist, 2 spread (000 §II-C)"),
+)
 
 
 @dataclass(frozen=True)
@@ -193,14 +199,70 @@ class MyoArmbands:
         The segment orientations come from the human-arm inverse kinematics, so decoding this
         action gives back ``hand_poses`` (for reachable poses).
         """
+        relaxed = {"stiffness": 0.0, "gesture": float(Gesture.REST)}
+        return self.channels_for(
+            None, {side: ArmCommand(*hand_poses[side], relaxed) for side in SIDES}
+        )
+
+    def task_controls(self, side: str) -> tuple[Control, ...]:
+        """Per arm besides the hand pose: the stiffness index s_a and the gesture."""
+        self.config.arm(side)  # validates the side
+        return MYO_CONTROLS
+
+    def operator_command(self, env: object = None) -> dict[str, ArmCommand]:
+        """The decoded state of the last step as commands (before any: relaxed, at home)."""
+        states = self._decoded[0]
+        if states is None:
+            return {
+                side: ArmCommand(np.array(pos), np.array(quat), {"stiffness": 0.0, "gesture": 0.0})
+                for side, (pos, quat) in self._home.items()
+            }
+        return {
+            side: ArmCommand(
+                s.hand_pos,
+                s.hand_quat_wxyz,
+                {"stiffness": s.stiffness_index, "gesture": float(s.gesture)},
+            )
+            for side, s in states.items()
+        }
+
+    def channels_for(self, env: object, commands: Mapping[str, ArmCommand]) -> np.ndarray:
+        """The channels of a perfect operator meaning ``commands`` (one per side).
+
+        * IMUs: the human-arm inverse kinematics of the hand pose (inverse of 000 eq. 1), then
+          each sensor's reading through the calibrated mounting (:meth:`ImuMounting.sensor_quat`).
+        * Upper-arm EMG: every channel at s_a a_max / 8, so eq. 2 gives back s_a; a channel
+          cannot exceed full scale, so above s_a = 8 / a_max (a_max > 8 only) it saturates.
+        * Forearm EMG: all 0 at rest; for a fist the calibrated closing channel, for a spread
+          the extending one, at (th_max + 1) / 2 — above the relay's resting threshold of
+          000 §II-C, so the gesture is recognised in the same sample.
+
+        ``env`` is not needed (the interface's own calibration says everything).
+        """
         action = np.zeros(self.layout.size)
         for side in SIDES:
-            pos, quat_wxyz = hand_poses[side]
+            command = commands[side]
+            controls = check_controls(side, command, MYO_CONTROLS)
+            calibration = self._calibration[side]
             segments = arm_segments_from_hand(
-                pos, quat_wxyz, self._shoulders[side], self.config.anthropometry, side
+                command.pos,
+                command.quat_wxyz,
+                self._shoulders[side],
+                self.config.anthropometry,
+                side,
             )
             for seg, q in zip(SEGMENTS, segments, strict=True):
+                if not self._identity_mounting[side]:
+                    q = calibration.mounting.sensor_quat(q, seg)
                 action[self.layout.slice(f"{side}/{seg}_imu")] = q
+            level = controls["stiffness"] * calibration.a_max / EMG_CHANNELS
+            action[self.layout.slice(f"{side}/upper_arm_emg")] = min(1.0, level)
+            gesture = Gesture(int(controls["gesture"]))
+            if gesture is not Gesture.REST:
+                g = calibration.gestures
+                channel = g.close_channel if gesture is Gesture.FIST else g.extend_channel
+                forearm = self.layout.slice(f"{side}/forearm_emg")
+                action[forearm.start + channel] = min(1.0, 0.5 * (g.th_max + 1.0))
         return action
 
     def reset(
