@@ -1,0 +1,78 @@
+"""The RL baseline end to end at a tiny budget: train (2 processes), evaluate on seeded
+episodes, logs, curves and result.json written; the shaping term is named and summed."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from bimanual_gym.baselines import sb3
+
+
+@pytest.mark.parametrize(
+    ("env_id", "algo"),
+    [("bimanual_gym/BoxPickPlace-v0", "ppo"), ("bimanual_gym/WhiteboardWipe-v0", "sac")],
+)
+def test_tiny_training_run_writes_everything(tmp_path, env_id, algo):
+    config = sb3.RLConfig(
+        env_id=env_id,
+        algo=algo,
+        total_steps=128,
+        episode_s=1.0,
+        n_envs=2,
+        eval_episodes=2,
+        eval_every_steps=64,
+        algo_kwargs={"n_steps": 32, "batch_size": 64} if algo == "ppo" else {"learning_starts": 96},
+    )
+    result = sb3.train(config, tmp_path, progress=False)
+    assert result["steps"] >= 128
+    final = result["final"]
+    assert final["episodes"] == 2 and 0.0 <= final["success_rate"] <= 1.0
+    lo, hi = final["success_ci95"]
+    assert lo <= final["success_rate"] <= hi
+    for name in ("progress.csv", "eval.csv", "curves.png", "model.zip", "vecnormalize.pkl"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert json.loads((tmp_path / "result.json").read_text())["steps"] == result["steps"]
+    assert len((tmp_path / "eval.csv").read_text().splitlines()) >= 3  # header, mid-run, final
+
+
+def test_learning_env_and_shaping_term():
+    env = sb3.make_learning_env("bimanual_gym/WhiteboardWipe-v0", episode_s=0.1)
+    assert env.spec is None or env.spec.max_episode_steps in (None, 5)
+    obs, _ = env.reset(seed=0)
+    assert obs.dtype == np.float32 and env.action_space.dtype == np.float32
+    steps = 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        steps += 1
+        assert "eraser_approach" in info["reward_terms"]
+        assert info["reward_terms"]["eraser_approach"] < 0.0  # 18 cm off the board
+        assert reward == pytest.approx(sum(info["reward_terms"].values()))
+        if terminated or truncated:
+            break
+    assert steps == 5
+    plain = sb3.make_learning_env("bimanual_gym/BoxPickPlace-v0")
+    assert (
+        isinstance(plain, gym.wrappers.TimeLimit)
+        and plain.get_wrapper_attr("_max_episode_steps") == 1500
+    )
+
+
+def test_wilson_interval_and_config_validation():
+    assert sb3.wilson_interval(0, 20)[0] == 0.0 and sb3.wilson_interval(0, 20)[1] == pytest.approx(
+        0.161, abs=1e-3
+    )
+    assert sb3.wilson_interval(20, 20)[1] == 1.0
+    lo, hi = sb3.wilson_interval(8, 10)
+    assert lo < 0.8 < hi
+    with pytest.raises(ValueError, match="algo"):
+        sb3.RLConfig(algo="dqn")
+    with pytest.raises(ValueError, match="env id"):
+        sb3.RLConfig(env_id="bimanual_gym/Nope-v0")
+    with pytest.raises(ValueError, match="total_steps"):
+        sb3.RLConfig(total_steps=0)
