@@ -34,8 +34,18 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--eval-every", type=int, default=100_000, help="steps between evaluations")
-    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--out", type=Path, help="the run's folder")
+    parser.add_argument(
+        "--table",
+        type=Path,
+        help="instead of training: print the results table of the runs under this folder",
+    )
     args = parser.parse_args()
+    if args.table is not None:
+        print(sb3.results_table(args.table), end="")
+        return
+    if args.out is None:
+        parser.error("--out is needed to train")
     extra = {} if args.n_envs is None else {"n_envs": args.n_envs}
     config = sb3.RLConfig(
         env_id=args.env,

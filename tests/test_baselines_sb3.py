@@ -29,16 +29,25 @@ def test_tiny_training_run_writes_everything(tmp_path, env_id, algo):
         eval_every_steps=64,
         algo_kwargs={"n_steps": 32, "batch_size": 64} if algo == "ppo" else {"learning_starts": 96},
     )
-    result = sb3.train(config, tmp_path, progress=False)
+    run = tmp_path / "run"
+    result = sb3.train(config, run, progress=False)
     assert result["steps"] >= 128
     final = result["final"]
     assert final["episodes"] == 2 and 0.0 <= final["success_rate"] <= 1.0
     lo, hi = final["success_ci95"]
     assert lo <= final["success_rate"] <= hi
     for name in ("progress.csv", "eval.csv", "curves.png", "model.zip", "vecnormalize.pkl"):
-        assert (tmp_path / name).stat().st_size > 0, name
-    assert json.loads((tmp_path / "result.json").read_text())["steps"] == result["steps"]
-    assert len((tmp_path / "eval.csv").read_text().splitlines()) >= 3  # header, mid-run, final
+        assert (run / name).stat().st_size > 0, name
+    assert json.loads((run / "result.json").read_text())["steps"] == result["steps"]
+    assert len((run / "eval.csv").read_text().splitlines()) >= 3  # header, mid-run, final
+    table = sb3.results_table(tmp_path).splitlines()
+    assert len(table) == 4  # header, rule, the run, the scripted operator on the same seeds
+    assert f"| {algo.upper()} | {result['steps']:,} |" in table[2]
+    assert "scripted operator" in table[3]
+    assert (
+        json.loads((tmp_path / f"scripted_{sb3.task_name(env_id)}.json").read_text())["episodes"]
+        == 2
+    )
 
 
 def test_learning_env_and_shaping_term():

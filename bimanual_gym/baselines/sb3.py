@@ -367,3 +367,86 @@ def plot_curves(out: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+# -- results table ------------------------------------------------------------------------------
+
+
+def scripted_reference(env_id: str, episodes: int, episode_s: float) -> dict[str, Any]:
+    """The task's default simulated operator (000's dual-arm subject; 003's subject without
+    assistance, as the agent's env has none) on the evaluation's seeds and horizon."""
+    from bimanual_gym.demos.scripted import default_strategy, run_scripted
+
+    strategy = "dual-arm" if default_strategy(env_id) == "dual-arm" else "unassisted"
+    max_steps = round(episode_s / gym.make(env_id).unwrapped.dt)
+    results = run_scripted(
+        env_id,
+        range(EVAL_SEED0, EVAL_SEED0 + episodes),
+        strategy_name=strategy,
+        max_episode_steps=max_steps,
+    )
+    successes = sum(r.success for r in results)
+    keys = sorted({k for r in results for k in r.metrics})
+    return {
+        "strategy": strategy,
+        "episodes": episodes,
+        "success_rate": successes / episodes,
+        "success_ci95": list(wilson_interval(successes, episodes)),
+        "metrics_mean": {k: float(np.mean([r.metrics[k] for r in results])) for k in keys},
+    }
+
+
+def results_table(root: Path, metric_keys: dict[str, tuple[str, ...]] | None = None) -> str:
+    """A Markdown table of every run under ``root`` (one folder with ``result.json`` each)
+    beside the scripted operator on the same seeds and horizon (``scripted_<task>.json``,
+    computed once and kept)."""
+    root = Path(root)
+    metric_keys = metric_keys or {
+        "BoxPickPlace": ("contact_time_s",),
+        "WhiteboardWipe": ("wiped_surface_pct", "bounded_force_pct"),
+    }
+    rows = [
+        "| task | agent | env steps | training wall time | success (95 % CI) | mean return | "
+        "task metrics (mean) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    runs = sorted(p.parent for p in root.glob("*/result.json"))
+    by_task: dict[str, list[Path]] = {}
+    for run in runs:
+        config = json.loads((run / "result.json").read_text())["config"]
+        by_task.setdefault(config["env_id"], []).append(run)
+    for env_id, task_runs in by_task.items():
+        task = task_name(env_id)
+        keys = metric_keys.get(task, ())
+        first = json.loads((task_runs[0] / "result.json").read_text())
+        episodes, horizon = first["final"]["episodes"], first["config"]["episode_s"]
+        cache = root / f"scripted_{task}.json"
+        if not cache.exists():
+            cache.write_text(
+                json.dumps(scripted_reference(env_id, episodes, horizon), indent=2) + "\n"
+            )
+        scripted = json.loads(cache.read_text())
+        for run in task_runs:
+            r = json.loads((run / "result.json").read_text())
+            f = r["final"]
+            rows.append(
+                f"| {task} | {r['config']['algo'].upper()} | {r['steps']:,} | "
+                f"{r['train_wall_s'] / 60:.1f} min | {_rate(f)} | {f['mean_return']:.2f} | "
+                f"{_metrics(f['metrics_mean'], keys)} |"
+            )
+        rows.append(
+            f"| {task} | scripted operator ({scripted['strategy']}) | — | — | "
+            f"{_rate(scripted)} | — | {_metrics(scripted['metrics_mean'], keys)} |"
+        )
+    return "\n".join(rows) + "\n"
+
+
+def _rate(result: dict[str, Any]) -> str:
+    lo, hi = result["success_ci95"]
+    n = result["episodes"]
+    k = round(result["success_rate"] * n)
+    return f"{k}/{n} = {100 * result['success_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _metrics(metrics: dict[str, float], keys: tuple[str, ...]) -> str:
+    return ", ".join(f"{k} {metrics[k]:.3g}" for k in keys if k in metrics) or "—"
