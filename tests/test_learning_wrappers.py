@@ -106,3 +106,19 @@ def test_pixel_observation_renders_lerobot_keys():
         PixelObservation(gym.make("bimanual_gym/BoxPickPlace-v0"), cameras=("top",))
     with pytest.raises(ValueError, match="width"):
         PixelObservation(gym.make("bimanual_gym/BoxPickPlace-v0"), width=2)
+
+
+def test_pixel_observation_is_what_lerobot_preprocesses():
+    """LeRobot's own env-observation preprocessing reads our keys (image and state)."""
+    utils = pytest.importorskip("lerobot.envs.utils")
+    env = PixelObservation(NormalizeChannels(gym.make("bimanual_gym/BoxPickPlace-v0")))
+    obs, _ = env.reset(seed=0)
+    batched = {
+        "pixels": {k: v[None] for k, v in obs["pixels"].items()},
+        "agent_pos": obs["agent_pos"][None],
+    }
+    out = utils.preprocess_observation(batched)
+    assert set(out) == {"observation.images.overview", "observation.state"}
+    assert tuple(out["observation.images.overview"].shape) == (1, 3, 96, 96)
+    assert tuple(out["observation.state"].shape) == (1, len(env.observation_names))
+    env.close()

@@ -208,3 +208,16 @@ def test_every_family_declares_its_controls():
             assert names, env_id
         with pytest.raises(ValueError, match="side"):
             u.interface.task_controls("middle")
+
+
+def test_unit_action_inverts_commands_within_one_step():
+    env = TaskSpaceAction(gym.make("bimanual_gym/BoxPickPlace-v0"))
+    env.reset(seed=0)
+    a = np.linspace(-0.9, 0.9, env.action_space.shape[0]).astype(np.float32)
+    a[[env.action_names.index(f"{s}/gesture") for s in ("left", "right")]] = 0.0  # fist bin
+    meant = env.commands(a)
+    back = env.unit_action(meant)
+    again = env.commands(back)
+    for side in ("left", "right"):
+        _close(again[side], meant[side], 1e-6)
+        assert again[side].controls == pytest.approx(meant[side].controls)
