@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 import bimanual_gym
+from bimanual_gym.wrappers import TaskSpaceAction
 
 
 def channel_tables() -> str:
@@ -18,6 +19,7 @@ def channel_tables() -> str:
     for env_id in bimanual_gym.env_ids():
         env = gym.make(env_id)
         u = env.unwrapped
+        task = TaskSpaceAction(env)
         parts += [
             "",
             f"## `{env_id}`",
@@ -32,6 +34,10 @@ def channel_tables() -> str:
             f"### Observation ({len(u.observation_names)} channels)",
             "",
             u.observation_layout.markdown_table(),
+            "",
+            f"### Task-space action of `TaskSpaceAction` ({task.layout.size} channels)",
+            "",
+            task.layout.markdown_table(),
         ]
         env.close()
     return "\n".join(parts) + "\n"

@@ -31,9 +31,9 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from bimanual_gym.channels import VEC3_AXES
+from bimanual_gym.channels import ChannelGroup, ChannelLayout, scalar, vec3
 from bimanual_gym.geometry import quat_mul, rotvec_between, rotvec_to_quat
-from bimanual_gym.interface.operator_command import ArmCommand
+from bimanual_gym.interface.operator_command import ArmCommand, Control
 
 MAX_STEP_M = 0.01  # 0.5 m/s at the 50 Hz operator rate: a brisk hand motion
 MAX_STEP_RAD = 0.05  # 2.5 rad/s
@@ -58,19 +58,23 @@ class TaskSpaceAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         self._env = env.unwrapped
         self._interface = self._env.interface
         self.controls = {side: self._interface.task_controls(side) for side in self._env.sides}
-        names: list[str] = []
+        groups: list[ChannelGroup] = []
         self._slices: dict[str, tuple[slice, slice, slice]] = {}
         for side, controls in self.controls.items():
-            start = len(names)
-            names += [f"{side}/ee_displacement/{a}" for a in VEC3_AXES]
-            names += [f"{side}/ee_rotation/{a}" for a in VEC3_AXES]
-            names += [f"{side}/{c.name}" for c in controls]
+            start = sum(g.size for g in groups)
+            groups += [
+                vec3(f"{side}/ee_displacement", -1.0, 1.0, unit=f"× {max_step_m:g} m, world"),
+                vec3(f"{side}/ee_rotation", -1.0, 1.0, unit=f"× {max_step_rad:g} rad, world"),
+                *(scalar(f"{side}/{c.name}", -1.0, 1.0, unit=_control_unit(c)) for c in controls),
+            ]
+            stop = sum(g.size for g in groups)
             self._slices[side] = (
                 slice(start, start + 3),
                 slice(start + 3, start + 6),
-                slice(start + 6, len(names)),
+                slice(start + 6, stop),
             )
-        self.action_names: tuple[str, ...] = tuple(names)
+        self.layout = ChannelLayout(groups)
+        names = self.layout.names
         self.action_space = gym.spaces.Box(-1.0, 1.0, (len(names),), dtype=np.float32)
 
     def commands(self, action: np.ndarray) -> dict[str, ArmCommand]:
@@ -115,3 +119,9 @@ class TaskSpaceAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
             )
             out[ctrl] = [c.to_unit(cmd.controls[c.name]) for c in self.controls[side]]
         return out
+
+
+def _control_unit(control: Control) -> str:
+    if control.levels:
+        return f"{control.levels} bins in order: {control.unit}"
+    return f"→ [{control.low:g}, {control.high:g}]: {control.unit}"
