@@ -74,8 +74,8 @@ class TaskSpaceAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
                 slice(start + 6, stop),
             )
         self.layout = ChannelLayout(groups)
-        names = self.layout.names
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (len(names),), dtype=np.float32)
+        self.action_names: tuple[str, ...] = self.layout.names
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.layout.size,), dtype=np.float32)
 
     def commands(self, action: np.ndarray) -> dict[str, ArmCommand]:
         """The meant pose and controls per arm for a normalised action (module docstring)."""
