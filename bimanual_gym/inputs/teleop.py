@@ -5,8 +5,11 @@ keeps, per arm, a hand pose (world frame Ψ0, wxyz), a stiffness level and a ges
 them into the env's channels the way a relaxed operator holding that pose and tensing that much
 would produce them:
 
-* IMU quaternions: :meth:`MyoArmbands.action_for` (human-arm inverse kinematics of the env's
-  own anthropometry, so the env decodes exactly the held hand pose, for reachable poses);
+all through :meth:`MyoArmbands.channels_for` (the one place that turns commands into channels,
+which the task-space wrapper uses too):
+
+* IMU quaternions: human-arm inverse kinematics of the env's own anthropometry, through the
+  subject's IMU mounting, so the env decodes exactly the held hand pose, for reachable poses;
 * upper-arm EMG: all 8 envelopes at ``(a_rest + level · (a_max - a_rest)) / 8`` with the arm's
   calibrated a_max and rest floor (``ArmCalibration.upper_arm_total``), so the decoded stiffness
   index s_a of 000 eq. 2 equals the level (envelopes are clipped to 1, which only a calibration
@@ -28,7 +31,7 @@ import numpy as np
 
 from bimanual_gym.geometry import quat_mul, quat_to_mat, rotvec_to_quat
 from bimanual_gym.interface.gestures import Gesture
-from bimanual_gym.interface.myo_armbands import EMG_CHANNELS
+from bimanual_gym.interface.operator_command import ArmCommand
 
 TARGETS = ("left", "right", "both")
 
@@ -63,7 +66,7 @@ class HandTeleop:
         interface = u.interface
         needed = [f"{side}/{seg}_emg" for side in u.sides for seg in ("upper_arm", "forearm")]
         groups = [g.name for g in interface.layout.groups]
-        if not (hasattr(interface, "action_for") and hasattr(interface, "config")) or any(
+        if not (hasattr(interface, "channels_for") and hasattr(interface, "config")) or any(
             g not in groups for g in needed
         ):
             raise TypeError(
@@ -78,12 +81,6 @@ class HandTeleop:
             s: (np.array(p, dtype=float), np.array(q, dtype=float))
             for s, (p, q) in u.task.home_hand_poses.items()
         }
-        layout = interface.layout
-        self._emg = {
-            side: (layout.slice(f"{side}/upper_arm_emg"), layout.slice(f"{side}/forearm_emg"))
-            for side in self.sides
-        }
-        self._calibration = {side: interface.config.arm(side) for side in self.sides}
         self.reset()
 
     def reset(self) -> None:
@@ -133,15 +130,17 @@ class HandTeleop:
 
     def action(self) -> np.ndarray:
         """The env's channels for the held state (module docstring)."""
-        action = self.interface.action_for(
-            {s: (self.pos[s], self.quat_wxyz[s]) for s in self.sides}
+        return self.interface.channels_for(
+            None,
+            {
+                s: ArmCommand(
+                    self.pos[s],
+                    self.quat_wxyz[s],
+                    {"stiffness": self.stiffness[s], "gesture": float(self.gesture[s])},
+                )
+                for s in self.sides
+            },
         )
-        for side, (upper, forearm) in self._emg.items():
-            level = self._calibration[side].upper_arm_total(self.stiffness[side]) / EMG_CHANNELS
-            action[upper] = min(level, 1.0)
-            gestures = self._calibration[side].gestures
-            action[forearm] = np.clip(gestures.envelope_for(self.gesture[side]), 0.0, 1.0)
-        return action
 
     def _clamp(self, side: str, pos: np.ndarray) -> np.ndarray:
         home = self._home[side][0]

@@ -52,6 +52,7 @@ from bimanual_gym.interface.arm_kinematics import (
     hand_pose_floats,
 )
 from bimanual_gym.interface.gestures import Gesture, GestureCalibration, GestureRelay
+from bimanual_gym.interface.operator_command import ArmCommand, Control, check_controls
 from bimanual_gym.interface.operator_state import (
     OperatorState,
     operator_state_layout,
@@ -79,9 +80,19 @@ NOMINAL_A_MAX = EMG_CHANNELS * 0.0625
 # 1 rad/s moves its fingertips at about that speed).
 ENGAGE_SPEED_M_S = 0.25
 ENGAGE_ANGULAR_SPEED_RAD_S = 1.0
+# Real Myo envelopes through interface/emg.py stay low: fists 0.10-0.16 of full scale, a whole
+# arm's maximal co-contraction summing to 0.4-0.67 (issue 12's sessions). An envelope at or
+# above half of full scale is no real reading (e.g. an env checker's uniform random actions:
+# all 16 of an arm below it has odds 2^-16), so the uncalibrated-EMG warning ignores it.
+REAL_EMG_CEILING = 0.5
 # A dropout this long re-engages the arm: the stale-sample age of the input sources
 # (inputs.source.DEFAULT_MAX_AGE_S), beyond which a held sample is no longer the operator's.
 ENGAGE_AFTER_DROPOUT_S = 0.25
+# What an agent commands per arm besides the hand pose (Interface.task_controls).
+MYO_CONTROLS = (
+    Control("stiffness", unit="s_a, 000 eq. 2"),
+    Control("gesture", levels=3, unit="0 rest, 1 fist, 2 spread (000 §II-C)"),
+)
 
 
 @dataclass(frozen=True)
@@ -259,17 +270,68 @@ class MyoArmbands:
         (:meth:`ImuMounting.sensor_quat`), so decoding this action gives back ``hand_poses``
         (for reachable poses) for a calibrated subject too.
         """
+        relaxed = {"stiffness": 0.0, "gesture": float(Gesture.REST)}
+        return self.channels_for(
+            None, {side: ArmCommand(*hand_poses[side], relaxed) for side in SIDES}
+        )
+
+    def task_controls(self, side: str) -> tuple[Control, ...]:
+        """Per arm besides the hand pose: the stiffness index s_a and the gesture."""
+        self.config.arm(side)  # validates the side
+        return MYO_CONTROLS
+
+    def operator_command(self, env: object = None) -> dict[str, ArmCommand]:
+        """The decoded state of the last step as commands (before any: relaxed, at home)."""
+        states = self._decoded[0]
+        if states is None:
+            return {
+                side: ArmCommand(np.array(pos), np.array(quat), {"stiffness": 0.0, "gesture": 0.0})
+                for side, (pos, quat) in self._home.items()
+            }
+        return {
+            side: ArmCommand(
+                s.hand_pos,
+                s.hand_quat_wxyz,
+                {"stiffness": s.stiffness_index, "gesture": float(s.gesture)},
+            )
+            for side, s in states.items()
+        }
+
+    def channels_for(self, env: object, commands: Mapping[str, ArmCommand]) -> np.ndarray:
+        """The channels of a perfect operator meaning ``commands`` (one per side).
+
+        * IMUs: the human-arm inverse kinematics of the hand pose (inverse of 000 eq. 1), then
+          each sensor's reading through the calibrated mounting (:meth:`ImuMounting.sensor_quat`).
+        * Upper-arm EMG: every channel at (a_rest + s_a (a_max - a_rest)) / 8
+          (:meth:`ArmCalibration.upper_arm_total`), so eq. 2 with the rest floor gives back s_a;
+          a channel cannot exceed full scale, so where that total passes 8 it saturates.
+        * Forearm EMG: :meth:`GestureCalibration.envelope_for` of the arm's calibration (its
+          resting level, plus the gesture's pattern with its dominant channel at 2 th_max, above
+          the relay's resting threshold of 000 §II-C), so the gesture is recognised in the same
+          sample.
+
+        ``env`` is not needed (the interface's own calibration says everything).
+        """
         action = np.zeros(self.layout.size)
         for side in SIDES:
-            pos, quat_wxyz = hand_poses[side]
+            command = commands[side]
+            controls = check_controls(side, command, MYO_CONTROLS)
+            calibration = self._calibration[side]
             segments = arm_segments_from_hand(
-                pos, quat_wxyz, self._shoulders[side], self.config.anthropometry, side
+                command.pos,
+                command.quat_wxyz,
+                self._shoulders[side],
+                self.config.anthropometry,
+                side,
             )
-            mounting = self._calibration[side].mounting
             for seg, q in zip(SEGMENTS, segments, strict=True):
                 if not self._identity_mounting[side]:
-                    q = mounting.sensor_quat(q, seg)
+                    q = calibration.mounting.sensor_quat(q, seg)
                 action[self.layout.slice(f"{side}/{seg}_imu")] = q
+            level = calibration.upper_arm_total(controls["stiffness"]) / EMG_CHANNELS
+            action[self.layout.slice(f"{side}/upper_arm_emg")] = min(1.0, level)
+            gesture = calibration.gestures.envelope_for(Gesture(int(controls["gesture"])))
+            action[self.layout.slice(f"{side}/forearm_emg")] = np.clip(gesture, 0.0, 1.0)
         return action
 
     def reset(
@@ -375,8 +437,9 @@ class MyoArmbands:
     def _warn_if_uncalibrated(self, values: list[float]) -> None:
         """Warn once when an arm on the nominal EMG calibration gets EMG that looks real.
 
-        Looks real: every one of the arm's 16 envelopes is non-zero and changed since the last
-        sample, and neither armband's 8 are all equal — the noise of real electrodes. The
+        Looks real: every one of the arm's 16 envelopes is non-zero, below
+        ``REAL_EMG_CEILING`` and changed since the last sample, and neither armband's 8 are all
+        equal — the noise of real electrodes at the low levels a Myo reads. The
         channels a gamepad or SpaceMouse makes (``inputs.teleop``: equal upper-arm envelopes,
         held between button presses) never do. The nominal a_max and thresholds fit a typical
         real Myo (module constants), not a given subject: amplitudes differ between people and
@@ -390,6 +453,7 @@ class MyoArmbands:
             if (
                 last is None
                 or min(emg) <= 0.0
+                or max(emg) >= REAL_EMG_CEILING
                 or any(a == b for a, b in zip(emg, last, strict=True))
                 or len(set(emg[:EMG_CHANNELS])) == 1
                 or len(set(emg[EMG_CHANNELS:])) == 1
