@@ -365,6 +365,32 @@ class CartesianImpedance:
         k = k if k.ndim == 2 else np.diag(k)
         return [*reference.pos, *reference.quat_wxyz, *k.reshape(-1)]
 
+    def reference_from_row(self, side: str, row: np.ndarray) -> ArmTargets:
+        """The inverse of :meth:`reference_row`: one arm's reference from its numbers (what a
+        policy at the autonomy hook emits, e.g. one imitating a dataset's ``next.arm_targets``).
+
+        The quaternion is normalised (a regressed one is not unit; a zero one fails); K is
+        returned as its diagonal where every off-diagonal entry is zero (the fast path of
+        :meth:`command`, and what :class:`~bimanual_gym.autonomy.IndependentDualArm` gives),
+        else in full: :meth:`command` symmetrises it and clips negative eigenvalues, so any
+        regressed K is a valid stiffness.
+        """
+        row = np.asarray(row, dtype=float)
+        size = len(self.reference_names(side))
+        if row.shape != (size,) or not np.all(np.isfinite(row)):
+            raise ValueError(f"{side}: a reference row is {size} finite numbers, got {row.shape}")
+        quat = row[3:7].copy()
+        norm = float(np.linalg.norm(quat))
+        if not norm > 1e-9:
+            raise ValueError(f"{side}: reference quaternion is zero")
+        k = row[7:].reshape(6, 6)
+        diagonal = not np.any(k[~np.eye(6, dtype=bool)])
+        return ArmTargets(
+            pos=row[:3].copy(),
+            quat_wxyz=quat / norm,
+            stiffness=np.diag(k).copy() if diagonal else k.copy(),
+        )
+
     def _null_vectors(self, jac: np.ndarray) -> np.ndarray:
         """Unit n per arm with J n = 0: the previous n projected on ker J (continuous in time).
 

@@ -308,3 +308,29 @@ class KinematicPid:
         if isinstance(ref, JointReference):
             return [*zeros7, *ref.q_rad, float(ref.engaged), 0.0, 0.0]
         raise TypeError(f"{side}: no kinematic reference type {type(ref).__name__}")
+
+    def reference_from_row(self, side: str, row: np.ndarray) -> PoseReference | JointReference:
+        """The inverse of :meth:`reference_row` (what a policy at the autonomy hook emits).
+
+        The flags are read as set at 0.5 (a regressed row is not exactly 0/1). A row with
+        either tracked half set is a :class:`PoseReference` (the quaternion normalised), one
+        with neither a :class:`JointReference` — as :meth:`reference_row` writes them: a pose
+        reference always tracks a half (003 §V), a joint reference never.
+        """
+        row = np.asarray(row, dtype=float)
+        size = len(self.reference_names(side))
+        if row.shape != (size,) or not np.all(np.isfinite(row)):
+            raise ValueError(f"{side}: a reference row is {size} finite numbers, got {row.shape}")
+        engaged, track_position, track_orientation = (bool(f >= 0.5) for f in row[-3:])
+        if not (track_position or track_orientation):
+            return JointReference(q_rad=row[7:14].copy(), engaged=engaged)
+        norm = float(np.linalg.norm(row[3:7]))
+        if not norm > 1e-9:
+            raise ValueError(f"{side}: reference quaternion is zero")
+        return PoseReference(
+            pos=row[:3].copy(),
+            quat_wxyz=row[3:7] / norm,
+            engaged=engaged,
+            track_position=track_position,
+            track_orientation=track_orientation,
+        )

@@ -3,6 +3,14 @@
 from bimanual_gym.wrappers.autonomy_wrapper import AutonomyWrapper
 from bimanual_gym.wrappers.force_gui import ForceGraphGui
 from bimanual_gym.wrappers.haptic_assistance import HapticAssistance
+from bimanual_gym.wrappers.robot_policy import RobotPolicy, RobotPolicyLayer
 from bimanual_gym.wrappers.synergistic import SynergisticSingleArm
 
-__all__ = ["AutonomyWrapper", "ForceGraphGui", "HapticAssistance", "SynergisticSingleArm"]
+__all__ = [
+    "AutonomyWrapper",
+    "ForceGraphGui",
+    "HapticAssistance",
+    "RobotPolicy",
+    "RobotPolicyLayer",
+    "SynergisticSingleArm",
+]
