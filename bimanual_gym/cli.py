@@ -1,9 +1,12 @@
-"""The ``bimanual-gym`` command: collect, replay, export and inspect teleop sessions.
+"""The ``bimanual-gym`` command: collect, replay, export and inspect teleop sessions; train and
+evaluate behaviour cloning on the exported datasets.
 
 bimanual-gym collect --episodes 5 --out sessions/pick        scripted demonstrations
 bimanual-gym replay sessions/pick --episode 0                 re-run, check it is exact
 bimanual-gym export sessions/pick --root datasets/pick        LeRobot v3.0 dataset
 bimanual-gym inspect sessions/pick                            what a session holds
+bimanual-gym train datasets/pick --out runs/bc                behaviour cloning, evaluated
+bimanual-gym evaluate runs/bc/best                            seeded rollouts of a policy
 """
 
 from __future__ import annotations
@@ -270,6 +273,95 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    from bimanual_gym.learning import policies, train
+
+    model = {
+        "mlp": lambda: policies.MlpConfig(history=args.history, hidden=args.hidden),
+        "act": lambda: policies.ActConfig(chunk_size=args.chunk_size),
+    }[args.policy]()
+    if args.lr is not None:
+        model = type(model)(**{**vars(model), "lr": args.lr})
+    config = train.TrainConfig(
+        policy=args.policy,
+        target=args.target,
+        fixed_stiffness=args.fixed_stiffness,
+        steps=args.steps,
+        minutes=args.minutes,
+        eval_every=args.eval_every,
+        val_episodes=args.val_episodes,
+        test_episodes=args.episodes,
+        max_demos=args.max_demos,
+        seed=args.seed,
+    )
+    train.train(args.dataset, args.out, config, model)
+    print(f"checkpoints, curve and results in {args.out}")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from bimanual_gym.learning import evaluate, train
+
+    rows = [train.evaluate_checkpoint(c, args.episodes, args.seed) for c in args.checkpoints]
+    table = evaluate.results_table(rows, train._table_metrics(rows[0]))
+    print(table)
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "results.md").write_text(table + "\n")
+        (args.out / "results.json").write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+def _add_learning_commands(sub) -> None:
+    p = sub.add_parser(
+        "train",
+        help="behaviour cloning from an exported dataset",
+        description="Train a policy on a dataset `export` wrote (lerobot's LeRobotDataset), "
+        "pick the checkpoint by validation rollouts, evaluate it on --episodes seeded "
+        "episodes; writes checkpoints, curve.csv, learning_curve.png, results.md/json into "
+        "--out. Needs the [lerobot] extra.",
+    )
+    p.add_argument("dataset", type=Path, help="LeRobot dataset root (bimanual-gym export)")
+    p.add_argument("--out", type=Path, required=True, help="folder for checkpoints and results")
+    p.add_argument("--policy", choices=("mlp", "act"), default="mlp")
+    p.add_argument(
+        "--target",
+        choices=("autonomy", "operator"),
+        default="autonomy",
+        help="autonomy: the robot references at the autonomy hook (next.arm_targets); "
+        "operator: the operator channels (action)",
+    )
+    p.add_argument(
+        "--fixed-stiffness",
+        action="store_true",
+        help="autonomy target: K fixed at the demonstrations' mean, only the pose learned",
+    )
+    p.add_argument("--steps", type=int, default=20_000, help="optimisation steps at most")
+    p.add_argument("--minutes", type=float, default=None, help="training time budget")
+    p.add_argument("--eval-every", type=int, default=2_000, help="steps between checkpoints")
+    p.add_argument("--val-episodes", type=int, default=10, help="rollouts per checkpoint")
+    p.add_argument("--episodes", type=int, default=100, help="test episodes of the best one")
+    p.add_argument("--max-demos", type=int, default=None, help="use the first N demonstrations")
+    p.add_argument("--lr", type=float, default=None, help="learning rate (default: the model's)")
+    p.add_argument("--history", type=int, default=4, help="mlp: observations it sees")
+    p.add_argument("--hidden", type=int, default=256, help="mlp: hidden width")
+    p.add_argument("--chunk-size", type=int, default=20, help="act: action chunk length")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser(
+        "evaluate",
+        help="roll BC checkpoints out in their env",
+        description="Seeded rollouts of checkpoints `train` wrote: success rate with a Wilson "
+        "95 %% interval and the task's metrics, as a table.",
+    )
+    p.add_argument("checkpoints", type=Path, nargs="+", help="checkpoint folders (e.g. OUT/best)")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--seed", type=int, default=200_000, help="first seed")
+    p.add_argument("--out", type=Path, default=None, help="write results.md/json here")
+    p.set_defaults(func=cmd_evaluate)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S
 
@@ -379,6 +471,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("session", type=Path)
     p.set_defaults(func=cmd_inspect)
+    _add_learning_commands(sub)
     return parser
 
 

@@ -1,0 +1,153 @@
+"""Rollouts of a BC policy in the env its demonstrations came from; success rate with a Wilson
+95 % interval and the task's ``info["metrics"]``.
+
+A learned robot policy (target ``autonomy``) drives every arm through
+:class:`~bimanual_gym.wrappers.RobotPolicy` while the operator rests
+(``env.unwrapped.home_action()``); a learned operator (target ``operator``) is the action. An
+episode ends as the env ends it (success, failure, its time limit) or after
+``step_factor`` times the longest demonstration (2 by default: the scripted operator takes
+~9.5 s on BoxPickPlace, so a policy gets 19 s instead of the task's time limit; a policy that
+stalls costs the evaluation no more than that).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bimanual_gym.wrappers import RobotPolicy
+
+Z_95 = 1.959963984540054  # two-sided 95 % normal quantile
+
+
+@dataclass(frozen=True)
+class Outcome:
+    seed: int
+    success: bool
+    failure: str | None
+    steps: int
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (Wilson 1927); (0, 1) for n = 0."""
+    if n == 0:
+        return 0.0, 1.0
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes must be in 0..{n}, got {successes}")
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _bar(total: int, desc: str, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc=desc, unit="ep", file=sys.stderr, leave=False)
+
+
+def rollouts(
+    policy: Any,
+    env_spec: dict[str, Any],
+    target: str,
+    seeds: Iterable[int],
+    max_steps: int,
+    progress: bool = False,
+    desc: str = "evaluate",
+) -> list[Outcome]:
+    """One episode per seed (module docstring)."""
+    from bimanual_gym.demos.recording import make_from_spec_dict
+
+    if target not in ("autonomy", "operator"):
+        raise ValueError(f"unknown target {target!r}; targets: autonomy, operator")
+    seeds = list(seeds)
+    env = make_from_spec_dict(env_spec)
+    if target == "autonomy":
+        env = RobotPolicy(env, policy)
+    rest = env.unwrapped.home_action()
+    bar = _bar(len(seeds), desc, progress)
+    out = []
+    for seed in seeds:
+        obs, info = env.reset(seed=seed)
+        if target == "operator":
+            policy.reset()
+        steps = 0
+        while True:
+            obs, _, terminated, truncated, info = env.step(
+                rest if target == "autonomy" else policy(obs)
+            )
+            steps += 1
+            if terminated or truncated or steps >= max_steps:
+                break
+        out.append(
+            Outcome(
+                seed=seed,
+                success=bool(info["is_success"]),
+                failure=info["failure"] or ("diverged" if info.get("diverged") else None),
+                steps=steps,
+                metrics={k: float(v) for k, v in info["metrics"].items()},
+            )
+        )
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(success=f"{sum(o.success for o in out)}/{len(out)}")
+    if bar is not None:
+        bar.close()
+    env.close()
+    return out
+
+
+def summarise(outcomes: Sequence[Outcome]) -> dict[str, Any]:
+    """Success rate, its Wilson 95 % interval, failures by kind, mean of each metric."""
+    n = len(outcomes)
+    k = sum(o.success for o in outcomes)
+    low, high = wilson_interval(k, n)
+    failures: dict[str, int] = {}
+    for o in outcomes:
+        if not o.success:
+            failures[o.failure or "time"] = failures.get(o.failure or "time", 0) + 1
+    names = sorted({m for o in outcomes for m in o.metrics})
+    metrics = {}
+    for m in names:
+        values = np.array([o.metrics.get(m, np.nan) for o in outcomes], dtype=float)
+        metrics[m] = float(np.nanmean(values)) if np.isfinite(values).any() else float("nan")
+    return {
+        "episodes": n,
+        "successes": k,
+        "success_rate": k / n if n else float("nan"),
+        "ci95": [low, high],
+        "failures": failures,
+        "mean_steps": float(np.mean([o.steps for o in outcomes])) if n else float("nan"),
+        "metrics": metrics,
+        "seeds": [outcomes[0].seed, outcomes[-1].seed] if n else [],
+    }
+
+
+def results_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str] = ()) -> str:
+    """A Markdown table of evaluation rows (``summarise`` plus ``name``, ``train``)."""
+    head = ["policy", "target", "demos", "train", "episodes", "success [95 % CI]", *metrics]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        lo, hi = r["ci95"]
+        cells = [
+            r["name"],
+            r.get("target", ""),
+            str(r.get("demos", "")),
+            r.get("train", ""),
+            str(r["episodes"]),
+            f"{100 * r['success_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]",
+            *(f"{r['metrics'].get(m, float('nan')):.3g}" for m in metrics),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)

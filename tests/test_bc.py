@@ -1,0 +1,171 @@
+"""Behaviour cloning (bimanual_gym/learning): a dataset the test records and exports itself,
+a few optimisation steps, checkpoints, rollouts; the Wilson interval; the CLI.
+
+Skipped where the ``lerobot`` extra is not installed. Training at full budget is
+``bimanual-gym train`` (docs/results/bc/), never a test.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+pytest.importorskip("lerobot")
+
+import gymnasium as gym
+import numpy as np
+
+import bimanual_gym  # noqa: F401
+from bimanual_gym import cli
+from bimanual_gym.demos import lerobot_export
+from bimanual_gym.demos.recording import SessionRecorder
+from bimanual_gym.learning.data import LabelSpace, load_demonstrations, stiffness_columns
+from bimanual_gym.learning.evaluate import wilson_interval
+from bimanual_gym.learning.policies import MlpConfig, MlpLearner, load_policy
+from bimanual_gym.learning.train import TrainConfig, train
+from bimanual_gym.policies import ScriptedOperator
+
+ENV_ID = "bimanual_gym/BoxPickPlace-v0"
+STEPS = (40, 30)  # two short episodes (the start of the reach): seconds to record and export
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    base = tmp_path_factory.mktemp("bc")
+    op = ScriptedOperator(seed=0)
+    env = SessionRecorder(gym.make(ENV_ID, operator=op.myo_config()), base / "session")
+    for seed, steps in enumerate(STEPS):
+        obs, _ = env.reset(seed=seed)
+        op.reset(env.unwrapped)
+        for _ in range(steps):
+            obs, *_ = env.step(op.act(obs))
+    env.close()
+    return lerobot_export.export_session(base / "session", "local/bc", base / "ds", progress=False)
+
+
+def test_wilson_interval_known_values():
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(50, 100) == pytest.approx((0.4038, 0.5962), abs=1e-4)
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    with pytest.raises(ValueError):
+        wilson_interval(11, 10)
+
+
+def test_demonstrations_through_lerobot(dataset):
+    demos = load_demonstrations(dataset, "autonomy", successful_only=False)
+    assert demos.episodes == 2 and len(demos.observation) == sum(STEPS)
+    stored = lerobot_export.episode_arrays(lerobot_export.read_back(dataset), 1)
+    assert np.array_equal(demos.label[STEPS[0] :], stored["next.arm_targets"])
+    assert demos.label_names == tuple(
+        lerobot_export.read_back(dataset).features["next.arm_targets"]["names"]
+    )
+    # history windows stay inside their episode, oldest first
+    rows = np.array([0, 2, STEPS[0], STEPS[0] + 5])
+    assert demos.history_rows(rows, 3).tolist() == [
+        [0, 0, 0],
+        [0, 1, 2],
+        [STEPS[0]] * 3,
+        [STEPS[0] + 3, STEPS[0] + 4, STEPS[0] + 5],
+    ]
+    chunk, pad = demos.chunk_rows(np.array([STEPS[0] - 2]), 4)
+    assert chunk.tolist() == [[STEPS[0] - 2, STEPS[0] - 1, STEPS[0] - 1, STEPS[0] - 1]]
+    assert pad.tolist() == [[False, False, True, True]]
+    with pytest.raises(ValueError, match="no successful episodes"):
+        load_demonstrations(dataset)  # two cut-short episodes: neither successful
+
+
+def test_label_space_constant_and_fixed_stiffness(dataset):
+    demos = load_demonstrations(dataset, "autonomy", successful_only=False)
+    labels = LabelSpace.of(demos)
+    k = stiffness_columns(demos.label_names)
+    off_diagonal = [i for i in k if demos.label_names[i][-2] != demos.label_names[i][-1]]
+    assert not set(off_diagonal) & set(labels.learned)  # the dual-arm K is diagonal
+    fixed = LabelSpace.of(demos, fixed_stiffness=True)
+    assert not set(k) & set(fixed.learned) and set(fixed.learned) < set(labels.learned)
+    row = fixed.full(np.zeros(len(fixed.learned)))
+    assert np.allclose(row[k], demos.label[:, k].mean(axis=0))  # K: the demos' mean
+    with pytest.raises(ValueError, match="fixed stiffness"):
+        LabelSpace.of(load_demonstrations(dataset, "operator", False), fixed_stiffness=True)
+
+
+def test_mlp_fits_its_demonstrations(dataset):
+    demos = load_demonstrations(dataset, "autonomy", successful_only=False)
+    learner = MlpLearner(
+        demos, LabelSpace.of(demos), MlpConfig(hidden=64, batch_size=64, obs_noise=0.0), 0
+    )
+    rng = np.random.default_rng(0)
+    first = np.mean([learner.train_step(rng) for _ in range(5)])
+    for _ in range(100):
+        learner.train_step(rng)
+    last = np.mean([learner.train_step(rng) for _ in range(5)])
+    assert last < 0.2 * first
+
+
+def test_train_checkpoint_evaluate_end_to_end(dataset, tmp_path, capsys):
+    config = TrainConfig(
+        steps=6,
+        eval_every=3,
+        val_episodes=1,
+        test_episodes=2,
+        successful_only=False,
+        step_factor=0.5,
+    )
+    out = tmp_path / "run"
+    results = train(dataset, out, config, MlpConfig(hidden=32), progress=False)
+    assert [r["step"] for r in results["curve"]] == [3, 6]
+    assert (out / "checkpoints" / "step_000003" / "model.pt").exists()
+    assert (out / "learning_curve.png").stat().st_size > 0
+    with open(out / "curve.csv") as f:
+        assert len(list(csv.DictReader(f))) == 2
+    test = results["test"]
+    assert test["episodes"] == 2 and [o["seed"] for o in test["outcomes"]] == [200_000, 200_001]
+    assert all(o["steps"] == 20 for o in test["outcomes"])  # 0.5 x the longest demo
+    assert "left/normal_force_var" in test["metrics"]
+    assert "success [95 % CI]" in (out / "results.md").read_text()
+
+    policy = load_policy(out / "best")
+    policy.reset()
+    obs, _ = gym.make(ENV_ID, operator=ScriptedOperator(seed=0).myo_config()).reset(seed=0)
+    row = policy(obs)
+    labels = policy.labels
+    assert row.shape == (len(labels.names),)
+    constant = np.setdiff1d(np.arange(len(row)), labels.learned)
+    assert np.array_equal(row[constant], labels.fill[constant])
+
+    assert cli.main(["evaluate", str(out / "best"), "--episodes", "1", "--out", str(tmp_path)]) == 0
+    assert "| mlp | autonomy | 2 |" in capsys.readouterr().out
+    assert json.loads((tmp_path / "results.json").read_text())[0]["episodes"] == 1
+
+
+def test_act_and_learned_operator_through_cli(dataset, tmp_path):
+    out = tmp_path / "act"
+    argv = ["train", str(dataset), "--out", str(out), "--policy", "act", "--target", "operator"]
+    argv += ["--steps", "2", "--eval-every", "2", "--val-episodes", "0", "--episodes", "1"]
+    argv += ["--chunk-size", "5"]
+    # the two demonstrations are not successful: train on them anyway through the API
+    with pytest.raises(SystemExit):
+        cli.main([*argv, "--bogus"])
+    assert cli.main(argv) == 1  # the cut-short demonstrations are refused by default
+    config = TrainConfig(
+        policy="act",
+        target="operator",
+        steps=2,
+        eval_every=2,
+        val_episodes=0,
+        test_episodes=1,
+        successful_only=False,
+        step_factor=0.5,
+    )
+    from bimanual_gym.learning.policies import ActConfig
+
+    results = train(dataset, out, config, ActConfig(chunk_size=5, n_action_steps=5), False)
+    assert results["test"]["outcomes"][0]["steps"] == 20
+    policy = load_policy(out / "best")
+    policy.reset()
+    env = gym.make(ENV_ID, operator=ScriptedOperator(seed=0).myo_config())
+    obs, _ = env.reset(seed=0)
+    action = policy(obs)
+    assert action.shape == env.action_space.shape
+    env.step(action)  # a learned operator's channels drive the env
