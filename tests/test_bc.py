@@ -21,7 +21,12 @@ import bimanual_gym  # noqa: F401
 from bimanual_gym import cli
 from bimanual_gym.demos import lerobot_export
 from bimanual_gym.demos.recording import SessionRecorder
-from bimanual_gym.learning.data import LabelSpace, load_demonstrations, stiffness_columns
+from bimanual_gym.learning.data import (
+    LabelSpace,
+    input_columns,
+    load_demonstrations,
+    stiffness_columns,
+)
 from bimanual_gym.learning.evaluate import wilson_interval
 from bimanual_gym.learning.policies import MlpConfig, MlpLearner, load_policy
 from bimanual_gym.learning.train import TrainConfig, train
@@ -61,6 +66,12 @@ def test_demonstrations_through_lerobot(dataset):
     assert demos.label_names == tuple(
         lerobot_export.read_back(dataset).features["next.arm_targets"]["names"]
     )
+    # a robot policy does not see the decoded operator state (nearly its label); an operator does
+    seen = [demos.observation_names[i] for i in input_columns(demos)]
+    assert not [n for n in seen if n.startswith("operator/")] and "box/pos/x" in seen
+    assert "operator/left/hand_pos/x" in demos.observation_names
+    operator = load_demonstrations(dataset, "operator", successful_only=False)
+    assert len(input_columns(operator)) == len(operator.observation_names)
     # history windows stay inside their episode, oldest first
     rows = np.array([0, 2, STEPS[0], STEPS[0] + 5])
     assert demos.history_rows(rows, 3).tolist() == [
@@ -100,7 +111,7 @@ def test_mlp_fits_its_demonstrations(dataset):
     for _ in range(100):
         learner.train_step(rng)
     last = np.mean([learner.train_step(rng) for _ in range(5)])
-    assert last < 0.2 * first
+    assert last < 0.4 * first
 
 
 def test_train_checkpoint_evaluate_end_to_end(dataset, tmp_path, capsys):

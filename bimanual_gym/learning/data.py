@@ -83,6 +83,21 @@ class Demonstrations:
         return np.minimum(ahead, last), ahead > last
 
 
+def input_columns(demos: Demonstrations) -> np.ndarray:
+    """The observation channels a policy sees.
+
+    A learned operator sees the whole observation. A learned robot policy does not see the
+    interface's decoded operator state (``operator/...``): it is decoded from the previous
+    step's channels, so it nearly is the label (the references of 000 eq. 4-7 are the decoded
+    hand poses), and at the hook the operator is not the one acting (in our rollouts they
+    rest) — a policy that read it would copy an operator who is not there.
+    """
+    if demos.target == "operator":
+        return np.arange(len(demos.observation_names))
+    operator = {f"operator/{n}" for n in demos.metadata["session"]["operator_state"]}
+    return np.array([i for i, n in enumerate(demos.observation_names) if n not in operator])
+
+
 def stiffness_columns(label_names: tuple[str, ...]) -> np.ndarray:
     """Indices of the stiffness entries (``<side>/K/ij``) among the reference names."""
     return np.array([i for i, n in enumerate(label_names) if "/K/" in n], dtype=int)

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from bimanual_gym._extras import require
-from bimanual_gym.learning.data import Demonstrations, LabelSpace, mean_std
+from bimanual_gym.learning.data import Demonstrations, LabelSpace, input_columns, mean_std
 
 META_FILE = "bc_policy.json"
 EXTRA = "lerobot"
@@ -84,12 +84,15 @@ POLICY_CONFIGS = {"mlp": MlpConfig, "act": ActConfig}
 
 
 def _meta(kind: str, config: Any, demos: Demonstrations, labels: LabelSpace, obs_stats) -> dict:
+    """What a checkpoint says besides its weights; ``observation_*`` are of the policy's input
+    columns (``input_columns``) of the env's observation."""
     return {
         "kind": kind,
         "config": asdict(config),
         "target": demos.target,
         "labels": labels.to_dict(),
         "observation_names": list(demos.observation_names),
+        "input_columns": input_columns(demos).tolist(),
         "observation_mean": obs_stats[0].tolist(),
         "observation_std": obs_stats[1].tolist(),
         "env": demos.env_spec,
@@ -117,14 +120,13 @@ class MlpLearner:
         torch = self.torch = require("torch", "rl")
         torch.manual_seed(seed)
         self.demos, self.labels, self.config = demos, labels, config
-        self.obs_stats = mean_std(demos.observation)
+        obs = demos.observation[:, input_columns(demos)]
+        self.obs_stats = mean_std(obs)
         y = demos.label[:, labels.learned].astype(np.float64)
         self.label_stats = mean_std(y)
-        self.x = torch.as_tensor(
-            ((demos.observation - self.obs_stats[0]) / self.obs_stats[1]), dtype=torch.float32
-        )
+        self.x = torch.as_tensor((obs - self.obs_stats[0]) / self.obs_stats[1]).float()
         self.y = torch.as_tensor((y - self.label_stats[0]) / self.label_stats[1]).float()
-        n_in = config.history * demos.observation.shape[1]
+        n_in = config.history * obs.shape[1]
         self.model = _mlp(torch, n_in, len(labels.learned), config)
         self.optimizer = torch.optim.AdamW(
             self.model.parameters(), lr=config.lr, weight_decay=config.weight_decay
@@ -167,6 +169,7 @@ class MlpPolicy:
         self.meta, self.model = meta, model
         self.config = MlpConfig(**meta["config"])
         self.labels = LabelSpace.from_dict(meta["labels"])
+        self._inputs = np.asarray(meta["input_columns"], dtype=int)
         self._mean = np.asarray(meta["observation_mean"])
         self._std = np.asarray(meta["observation_std"])
         self._label_mean = np.asarray(meta["label_mean"])
@@ -177,7 +180,7 @@ class MlpPolicy:
     def load(cls, directory: Path, meta: dict) -> MlpPolicy:
         torch = require("torch", "rl")
         config = MlpConfig(**meta["config"])
-        n_in = config.history * len(meta["observation_names"])
+        n_in = config.history * len(meta["input_columns"])
         model = _mlp(torch, n_in, len(meta["labels"]["learned"]), config)
         model.load_state_dict(torch.load(directory / "model.pt", weights_only=True))
         return cls(meta, model)
@@ -187,7 +190,7 @@ class MlpPolicy:
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         # float32 first: what the dataset stored and the model was fitted on
-        x = (np.asarray(observation, dtype=np.float32) - self._mean) / self._std
+        x = (np.asarray(observation, dtype=np.float32)[self._inputs] - self._mean) / self._std
         if not self._window:
             self._window = [x] * self.config.history
         self._window = [*self._window[1:], x]
@@ -233,8 +236,11 @@ class ActLearner:
         lr = _act_modules()
         torch.manual_seed(seed)
         self.demos, self.labels, self.config = demos, labels, config
-        self.obs_stats = mean_std(demos.observation)
-        self.state_cols, self.env_cols = _act_split(demos.observation_names)
+        inputs = input_columns(demos)
+        names = tuple(demos.observation_names[i] for i in inputs)
+        self.obs_stats = mean_std(demos.observation[:, inputs])
+        state, env = _act_split(names)  # positions among the inputs
+        self.state_cols, self.env_cols = inputs[state], inputs[env]  # in the observation
         y = demos.label[:, labels.learned]
         y_mean, y_std = mean_std(y)
         names = demos.observation_names
@@ -260,8 +266,8 @@ class ActLearner:
 
         m, s = self.obs_stats
         self.stats = {
-            "observation.state": stats(m[self.state_cols], s[self.state_cols]),
-            "observation.environment_state": stats(m[self.env_cols], s[self.env_cols]),
+            "observation.state": stats(m[state], s[state]),
+            "observation.environment_state": stats(m[env], s[env]),
             "action": stats(y_mean, y_std),
         }
         mode = lr.NormalizationMode
