@@ -180,3 +180,28 @@ def test_act_and_learned_operator_through_cli(dataset, tmp_path):
     action = policy(obs)
     assert action.shape == env.action_space.shape
     env.step(action)  # a learned operator's channels drive the env
+
+
+def test_lerobot_eval_loop_agrees_with_ours(dataset, tmp_path):
+    """LeRobot's own eval loop (``eval_policy``) and ours, on the same seeds, run the same
+    episodes with a LeRobot policy at the hook: equal success and equal summed rewards."""
+    from bimanual_gym.learning.evaluate import rollouts
+    from bimanual_gym.learning.lerobot_eval import evaluate_with_lerobot
+    from bimanual_gym.learning.policies import ActConfig
+
+    config = TrainConfig(
+        policy="act",
+        steps=2,
+        eval_every=2,
+        val_episodes=0,
+        test_episodes=0,
+        successful_only=False,
+    )
+    train(dataset, tmp_path, config, ActConfig(chunk_size=5, n_action_steps=5), False)
+    theirs = evaluate_with_lerobot(tmp_path / "best", 2, seed=7, step_factor=0.5)["per_episode"]
+    policy = load_policy(tmp_path / "best")
+    ours = rollouts(policy, policy.meta["env"], "autonomy", [7, 8], max_steps=20)
+    assert [e["seed"] for e in theirs] == [7, 8]
+    assert [e["success"] for e in theirs] == [o.success for o in ours]
+    assert [e["sum_reward"] for e in theirs] == pytest.approx([o.reward for o in ours], rel=1e-9)
+    assert all(o.steps == 20 for o in ours)

@@ -31,6 +31,7 @@ class Outcome:
     success: bool
     failure: str | None
     steps: int
+    reward: float  # the episode's summed reward
     metrics: dict[str, float] = field(default_factory=dict)
 
 
@@ -82,12 +83,13 @@ def rollouts(
         obs, info = env.reset(seed=seed)
         if target == "operator":
             policy.reset()
-        steps = 0
+        steps, total = 0, 0.0
         while True:
-            obs, _, terminated, truncated, info = env.step(
+            obs, reward, terminated, truncated, info = env.step(
                 rest if target == "autonomy" else policy(obs)
             )
             steps += 1
+            total += reward
             if terminated or truncated or steps >= max_steps:
                 break
         out.append(
@@ -96,6 +98,7 @@ def rollouts(
                 success=bool(info["is_success"]),
                 failure=info["failure"] or ("diverged" if info.get("diverged") else None),
                 steps=steps,
+                reward=total,
                 metrics={k: float(v) for k, v in info["metrics"].items()},
             )
         )
