@@ -134,6 +134,7 @@ __all__ = [
     "TASK_DESCRIPTIONS",
     "dataset_features",
     "episode_arrays",
+    "episode_frame_range",
     "episode_video",
     "export_metadata",
     "export_session",
@@ -508,7 +509,8 @@ def read_back(root: str | os.PathLike, repo_id: str | None = None, **kwargs: Any
     return dataset_class(repo_id, root=root, **kwargs)
 
 
-def _episode_range(dataset, episode_index: int) -> tuple[int, int]:
+def episode_frame_range(dataset, episode_index: int) -> tuple[int, int]:
+    """The dataset indices [from, to) of an episode's frames (lerobot's episode metadata)."""
     episode = dataset.meta.episodes[episode_index]
     return int(episode["dataset_from_index"]), int(episode["dataset_to_index"])
 
@@ -523,7 +525,7 @@ def episode_arrays(dataset, episode_index: int) -> dict[str, np.ndarray]:
     import pyarrow as pa
     from lerobot.datasets.utils import DEFAULT_FEATURES
 
-    start, stop = _episode_range(dataset, episode_index)
+    start, stop = episode_frame_range(dataset, episode_index)
     table = dataset.hf_dataset.with_format("arrow")
     rows = np.flatnonzero(table["index"].to_numpy() == start)  # relative row: episodes= subsets
     if len(rows) != 1:
@@ -545,7 +547,7 @@ def episode_video(dataset, episode_index: int, key: str) -> np.ndarray:
     """Decode one episode of a video feature: (T, H, W, 3) uint8, with pyav."""
     from lerobot.datasets.video_utils import decode_video_frames
 
-    start, stop = _episode_range(dataset, episode_index)
+    start, stop = episode_frame_range(dataset, episode_index)
     episode = dataset.meta.episodes[episode_index]
     offset = float(episode[f"videos/{key}/from_timestamp"])
     timestamps = [offset + i / dataset.fps for i in range(stop - start)]

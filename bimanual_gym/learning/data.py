@@ -180,8 +180,13 @@ def load_demonstrations(
     if not chosen:
         raise ValueError(f"{root}: no {'successful ' if successful_only else ''}episodes")
     key = TARGETS[target]
-    dataset = lerobot_export.read_back(root, episodes=chosen)
-    loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=False)
+    # All episodes opened, the chosen ones' frames sampled: lerobot's ``episodes=`` filter
+    # costs minutes on a dataset of 10^5 frames.
+    dataset = lerobot_export.read_back(root)
+    frames = [range(*lerobot_export.episode_frame_range(dataset, i)) for i in chosen]
+    loader = torch.utils.data.DataLoader(
+        dataset, batch_size=batch_size, sampler=[i for r in frames for i in r]
+    )
     obs, label, episode = [], [], []
     for batch in loader:
         obs.append(batch["observation.state"].numpy())
