@@ -135,6 +135,10 @@ def test_train_checkpoint_evaluate_end_to_end(dataset, tmp_path, capsys):
     assert all(o["steps"] == 20 for o in test["outcomes"])  # 0.5 x the longest demo
     assert "left/normal_force_var" in test["metrics"]
     assert "success [95 % CI]" in (out / "results.md").read_text()
+    from bimanual_gym.learning.evaluate import FORCE_METRICS, tabulate_runs
+
+    table = tabulate_runs([out], FORCE_METRICS)
+    assert "| mlp (run) | autonomy | 2 | 6 steps" in table and "right/normal_force_var" in table
 
     policy = load_policy(out / "best")
     policy.reset()

@@ -154,3 +154,25 @@ def results_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str] = ()) -
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+FORCE_METRICS = (
+    "left/normal_force_mean",
+    "left/normal_force_var",
+    "right/normal_force_mean",
+    "right/normal_force_var",
+)
+
+
+def tabulate_runs(runs: Sequence[Any], metrics: Sequence[str] = ()) -> str:
+    """One table of the test evaluations of ``train`` runs (their ``results.json``)."""
+    import json
+    from pathlib import Path
+
+    rows = []
+    for run in runs:
+        results = json.loads((Path(run) / "results.json").read_text())
+        if "test" not in results:
+            raise ValueError(f"{run}: no test evaluation in results.json")
+        rows.append({**results["test"], "name": f"{results['test']['name']} ({Path(run).name})"})
+    return results_table(rows, metrics)
