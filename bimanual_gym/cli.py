@@ -343,7 +343,7 @@ def _add_learning_commands(sub) -> None:
     p.add_argument("--episodes", type=int, default=100, help="test episodes of the best one")
     p.add_argument("--max-demos", type=int, default=None, help="use the first N demonstrations")
     p.add_argument("--lr", type=float, default=None, help="learning rate (default: the model's)")
-    p.add_argument("--history", type=int, default=4, help="mlp: observations it sees")
+    p.add_argument("--history", type=int, default=1, help="mlp: observations it sees")
     p.add_argument("--hidden", type=int, default=256, help="mlp: hidden width")
     p.add_argument("--chunk-size", type=int, default=20, help="act: action chunk length")
     p.add_argument("--seed", type=int, default=0)

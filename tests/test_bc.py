@@ -66,12 +66,16 @@ def test_demonstrations_through_lerobot(dataset):
     assert demos.label_names == tuple(
         lerobot_export.read_back(dataset).features["next.arm_targets"]["names"]
     )
-    # a robot policy does not see the decoded operator state (nearly its label); an operator does
+    # a robot policy does not see the decoded operator state (nearly its label); an operator
+    # does; neither sees velocities unless asked (the copycat problem)
     seen = [demos.observation_names[i] for i in input_columns(demos)]
     assert not [n for n in seen if n.startswith("operator/")] and "box/pos/x" in seen
     assert "operator/left/hand_pos/x" in demos.observation_names
+    assert not [n for n in seen if "/qd/" in n or "vel/" in n] and "left/q/0" in seen
+    with_velocities = [demos.observation_names[i] for i in input_columns(demos, True)]
+    assert "left/qd/0" in with_velocities and "box/linvel/x" in with_velocities
     operator = load_demonstrations(dataset, "operator", successful_only=False)
-    assert len(input_columns(operator)) == len(operator.observation_names)
+    assert len(input_columns(operator, True)) == len(operator.observation_names)
     # history windows stay inside their episode, oldest first
     rows = np.array([0, 2, STEPS[0], STEPS[0] + 5])
     assert demos.history_rows(rows, 3).tolist() == [
@@ -124,7 +128,8 @@ def test_train_checkpoint_evaluate_end_to_end(dataset, tmp_path, capsys):
         step_factor=0.5,
     )
     out = tmp_path / "run"
-    results = train(dataset, out, config, MlpConfig(hidden=32), progress=False)
+    model = MlpConfig(hidden=32, history=2, clock=True)  # the history and clock paths too
+    results = train(dataset, out, config, model, progress=False)
     assert [r["step"] for r in results["curve"]] == [3, 6]
     assert (out / "checkpoints" / "step_000003" / "model.pt").exists()
     assert (out / "learning_curve.png").stat().st_size > 0

@@ -83,19 +83,39 @@ class Demonstrations:
         return np.minimum(ahead, last), ahead > last
 
 
-def input_columns(demos: Demonstrations) -> np.ndarray:
+VELOCITY_CHANNELS = ("/qd/", "/linvel/", "/angvel/")  # joint and body velocities
+
+
+def input_columns(demos: Demonstrations, velocities: bool = False) -> np.ndarray:
     """The observation channels a policy sees.
 
-    A learned operator sees the whole observation. A learned robot policy does not see the
-    interface's decoded operator state (``operator/...``): it is decoded from the previous
-    step's channels, so it nearly is the label (the references of 000 eq. 4-7 are the decoded
-    hand poses), and at the hook the operator is not the one acting (in our rollouts they
-    rest) — a policy that read it would copy an operator who is not there.
+    A learned robot policy does not see the interface's decoded operator state
+    (``operator/...``): it is decoded from the previous step's channels, so it nearly is the
+    label (the references of 000 eq. 4-7 are the decoded hand poses), and at the hook the
+    operator is not the one acting (in our rollouts they rest) — a policy that read it would
+    copy an operator who is not there. A learned operator sees it (its own last state).
+
+    Neither sees velocities unless ``velocities``: with them and a 4-frame history our MLP
+    fitted the demonstrations to millimetres open loop and failed every closed-loop rollout
+    on BoxPickPlace, moving on in whatever direction it had started to move (the "copycat"
+    problem of BC with history, Wen et al. 2020): 0/10 validation successes after 5000 steps.
+    One frame with velocities: 4/6 after 3000 steps (two obstacle hits); one frame without:
+    6/6 (docs/results/bc/README.md).
     """
-    if demos.target == "operator":
-        return np.arange(len(demos.observation_names))
-    operator = {f"operator/{n}" for n in demos.metadata["session"]["operator_state"]}
-    return np.array([i for i, n in enumerate(demos.observation_names) if n not in operator])
+    names = demos.observation_names
+    operator = (
+        set()
+        if demos.target == "operator"
+        else {f"operator/{n}" for n in demos.metadata["session"]["operator_state"]}
+    )
+    return np.array(
+        [
+            i
+            for i, n in enumerate(names)
+            if n not in operator and (velocities or not any(v in n for v in VELOCITY_CHANNELS))
+        ],
+        dtype=int,
+    )
 
 
 def stiffness_columns(label_names: tuple[str, ...]) -> np.ndarray:

@@ -1,9 +1,8 @@
 """The two behaviour-cloning learners and the policies they give.
 
 * :class:`MlpLearner` (``mlp``), ours: an MLP over the last ``history`` observations
-  (normalised per channel), regressing the learned label columns (normalised), mean-squared
-  error, AdamW. robomimic's BC-RNN sees a short history too; a frame stack is the cheapest
-  form of it on two CPU cores.
+  (normalised per channel; one by default, without velocities: see ``data.input_columns``),
+  regressing the learned label columns (normalised), mean-squared error, AdamW.
 * :class:`ActLearner` (``act``): LeRobot's own ACT (``lerobot.policies``), state-based, built
   through lerobot's policy factory (``make_policy_config`` / ``make_policy`` /
   ``make_pre_post_processors``) and trained with its optimiser preset
@@ -40,13 +39,17 @@ EXTRA = "lerobot"
 class MlpConfig:
     """Our baseline: an MLP over a short observation history."""
 
-    history: int = 4  # frames seen, the current one included (0.08 s at 50 Hz)
+    history: int = 1  # frames seen, the current one included (more: data.input_columns)
+    velocities: bool = False  # see the velocity channels (data.input_columns)
     hidden: int = 256
     layers: int = 3
     lr: float = 1e-3
     weight_decay: float = 1e-4
     batch_size: int = 256
     obs_noise: float = 0.05  # std of Gaussian noise on the normalised inputs in training
+    # Also see the time since the episode began [s / longest demonstration]: the plan's phase,
+    # which a state at rest does not tell (the operator waits at the start, then moves).
+    clock: bool = False
 
     def __post_init__(self) -> None:
         for name in ("history", "hidden", "layers", "batch_size"):
@@ -72,6 +75,7 @@ class ActConfig:
     latent_dim: int = 32
     lr: float = 1e-4  # into ACTConfig.optimizer_lr, which its preset reads
     batch_size: int = 64
+    velocities: bool = False  # see the velocity channels (data.input_columns)
 
     def __post_init__(self) -> None:
         if not 1 <= self.n_action_steps <= self.chunk_size:
@@ -92,7 +96,7 @@ def _meta(kind: str, config: Any, demos: Demonstrations, labels: LabelSpace, obs
         "target": demos.target,
         "labels": labels.to_dict(),
         "observation_names": list(demos.observation_names),
-        "input_columns": input_columns(demos).tolist(),
+        "input_columns": input_columns(demos, config.velocities).tolist(),
         "observation_mean": obs_stats[0].tolist(),
         "observation_std": obs_stats[1].tolist(),
         "env": demos.env_spec,
@@ -100,6 +104,11 @@ def _meta(kind: str, config: Any, demos: Demonstrations, labels: LabelSpace, obs
         "episodes": demos.episodes,
         "max_demo_steps": int(np.max(demos.episode_end - demos.episode_start)),
     }
+
+
+def _clock_scale(demos: Demonstrations) -> float:
+    """Steps of the longest demonstration: the clock input is steps since reset over it."""
+    return float(np.max(demos.episode_end - demos.episode_start))
 
 
 def _mlp(torch, n_in: int, n_out: int, config: MlpConfig):
@@ -120,13 +129,15 @@ class MlpLearner:
         torch = self.torch = require("torch", "rl")
         torch.manual_seed(seed)
         self.demos, self.labels, self.config = demos, labels, config
-        obs = demos.observation[:, input_columns(demos)]
+        obs = demos.observation[:, input_columns(demos, config.velocities)]
         self.obs_stats = mean_std(obs)
         y = demos.label[:, labels.learned].astype(np.float64)
         self.label_stats = mean_std(y)
         self.x = torch.as_tensor((obs - self.obs_stats[0]) / self.obs_stats[1]).float()
         self.y = torch.as_tensor((y - self.label_stats[0]) / self.label_stats[1]).float()
-        n_in = config.history * obs.shape[1]
+        n_in = config.history * obs.shape[1] + config.clock
+        steps = np.arange(len(obs)) - demos.episode_start
+        self.clock = torch.as_tensor(steps / _clock_scale(demos), dtype=torch.float32)[:, None]
         self.model = _mlp(torch, n_in, len(labels.learned), config)
         self.optimizer = torch.optim.AdamW(
             self.model.parameters(), lr=config.lr, weight_decay=config.weight_decay
@@ -139,6 +150,8 @@ class MlpLearner:
         x = self.x[window].reshape(len(rows), -1)
         if config.obs_noise:
             x = x + config.obs_noise * torch.randn_like(x)
+        if config.clock:
+            x = torch.cat([x, self.clock[torch.as_tensor(rows)]], dim=1)
         self.model.train()
         loss = torch.nn.functional.mse_loss(self.model(x), self.y[torch.as_tensor(rows)])
         self.optimizer.zero_grad()
@@ -149,6 +162,7 @@ class MlpLearner:
     def meta(self) -> dict:
         m = _meta(self.kind, self.config, self.demos, self.labels, self.obs_stats)
         m["label_mean"], m["label_std"] = (s.tolist() for s in self.label_stats)
+        m["clock_scale"] = _clock_scale(self.demos)
         return m
 
     def save(self, directory: Path) -> Path:
@@ -175,18 +189,20 @@ class MlpPolicy:
         self._label_mean = np.asarray(meta["label_mean"])
         self._label_std = np.asarray(meta["label_std"])
         self._window: list[np.ndarray] = []
+        self._steps = 0
 
     @classmethod
     def load(cls, directory: Path, meta: dict) -> MlpPolicy:
         torch = require("torch", "rl")
         config = MlpConfig(**meta["config"])
-        n_in = config.history * len(meta["input_columns"])
+        n_in = config.history * len(meta["input_columns"]) + config.clock
         model = _mlp(torch, n_in, len(meta["labels"]["learned"]), config)
         model.load_state_dict(torch.load(directory / "model.pt", weights_only=True))
         return cls(meta, model)
 
     def reset(self) -> None:
         self._window = []
+        self._steps = 0
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         # float32 first: what the dataset stored and the model was fitted on
@@ -196,8 +212,12 @@ class MlpPolicy:
         self._window = [*self._window[1:], x]
         self.model.eval()
         with self.torch.no_grad():
-            inp = self.torch.as_tensor(np.concatenate(self._window), dtype=self.torch.float32)
+            clock = [self._steps / self.meta["clock_scale"]] if self.config.clock else []
+            inp = self.torch.as_tensor(
+                np.concatenate([*self._window, clock]), dtype=self.torch.float32
+            )
             out = self.model(inp[None])[0].double().numpy()
+        self._steps += 1
         return self.labels.full(out * self._label_std + self._label_mean)
 
 
@@ -236,7 +256,7 @@ class ActLearner:
         lr = _act_modules()
         torch.manual_seed(seed)
         self.demos, self.labels, self.config = demos, labels, config
-        inputs = input_columns(demos)
+        inputs = input_columns(demos, config.velocities)
         names = tuple(demos.observation_names[i] for i in inputs)
         self.obs_stats = mean_std(demos.observation[:, inputs])
         state, env = _act_split(names)  # positions among the inputs
