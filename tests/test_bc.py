@@ -214,3 +214,11 @@ def test_lerobot_eval_loop_agrees_with_ours(dataset, tmp_path):
     assert [e["success"] for e in theirs] == [o.success for o in ours]
     assert [e["sum_reward"] for e in theirs] == pytest.approx([o.reward for o in ours], rel=1e-9)
     assert all(o.steps == 20 for o in ours)
+
+
+def test_demonstrator_row():
+    from bimanual_gym.learning.evaluate import demonstrator_row, results_table
+
+    row = demonstrator_row(ENV_ID, [0])
+    assert (row["episodes"], row["successes"]) == (1, 1)  # seed 0's demonstration succeeds
+    assert "| scripted operator | operator |" in results_table([row])

@@ -176,3 +176,21 @@ def tabulate_runs(runs: Sequence[Any], metrics: Sequence[str] = ()) -> str:
             raise ValueError(f"{run}: no test evaluation in results.json")
         rows.append({**results["test"], "name": f"{results['test']['name']} ({Path(run).name})"})
     return results_table(rows, metrics)
+
+
+def demonstrator_row(env_id: str, seeds: Sequence[int], strategy: str = "dual-arm") -> dict:
+    """The simulated operator that gave the demonstrations (``bimanual-gym collect``'s), on the
+    same seeds as the policies: a results-table row (:func:`summarise`)."""
+    from bimanual_gym.demos.scripted import run_scripted
+
+    outcomes = [
+        Outcome(r.seed, r.success, r.failure, r.steps, float("nan"), r.metrics)
+        for r in run_scripted(env_id, seeds, strategy_name=strategy)
+    ]
+    return {
+        "name": "scripted operator",
+        "target": "operator",
+        "demos": "",
+        "train": "",
+        **summarise(outcomes),
+    }
