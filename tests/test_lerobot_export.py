@@ -122,7 +122,7 @@ def _check_dataset(root, session_dir, repo_id, float_dtype):
     index = 0
     for i, episode in enumerate(episodes):
         expected = _expected(episode)
-        start, stop = lx._episode_range(ds, i)
+        start, stop = lx.episode_frame_range(ds, i)
         assert (start, stop) == (index, index + episode.steps)
 
         # exactly as stored (float64 losslessly), through the Arrow table
