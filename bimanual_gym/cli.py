@@ -274,6 +274,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from bimanual_gym.learning import policies, train
 
     model = {
@@ -281,7 +283,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         "act": lambda: policies.ActConfig(chunk_size=args.chunk_size),
     }[args.policy]()
     if args.lr is not None:
-        model = type(model)(**{**vars(model), "lr": args.lr})
+        model = dataclasses.replace(model, lr=args.lr)
     config = train.TrainConfig(
         policy=args.policy,
         target=args.target,
@@ -303,7 +305,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from bimanual_gym.learning import evaluate, train
 
     rows = [train.evaluate_checkpoint(c, args.episodes, args.seed) for c in args.checkpoints]
-    table = evaluate.results_table(rows, train._table_metrics(rows[0]))
+    table = evaluate.results_table(rows, train.table_metrics(rows[0]))
     print(table)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)

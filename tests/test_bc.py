@@ -163,7 +163,7 @@ def test_act_and_learned_operator_through_cli(dataset, tmp_path):
     out = tmp_path / "act"
     argv = ["train", str(dataset), "--out", str(out), "--policy", "act", "--target", "operator"]
     argv += ["--steps", "2", "--eval-every", "2", "--val-episodes", "0", "--episodes", "1"]
-    argv += ["--chunk-size", "5"]
+    argv += ["--chunk-size", "5", "--lr", "3e-4"]
     # the two demonstrations are not successful: train on them anyway through the API
     with pytest.raises(SystemExit):
         cli.main([*argv, "--bogus"])

@@ -250,7 +250,7 @@ def train(
             best_dir, config.test_episodes, TEST_SEED, config.step_factor, progress
         )
         results["test"] = row
-        table = results_table([row], _table_metrics(row))
+        table = results_table([row], table_metrics(row))
         (out / "results.md").write_text(
             f"# {title}\n\nbest checkpoint by validation rollouts: {best[0].name}\n\n{table}\n"
         )
@@ -259,7 +259,8 @@ def train(
     return results
 
 
-def _table_metrics(row: dict[str, Any]) -> list[str]:
-    """The metrics worth a column: the task's failures and forces (all, when few)."""
+def table_metrics(row: dict[str, Any]) -> list[str]:
+    """The metrics worth a column of a results table: all when few, else the forces and the
+    wiped surface."""
     names = list(row["metrics"])
     return names if len(names) <= 6 else [n for n in names if "force" in n or "wiped" in n][:6]
