@@ -1,5 +1,5 @@
-"""The normalised form of any env of ours, for learning libraries (DESIGN.md: learning-friendly
-forms are wrappers; the env's own channels never change).
+"""The normalised form of any env of ours, for learning libraries (docs/architecture.md:
+learning-friendly forms are wrappers; the env's own channels never change).
 
 * Action: float32 in [−1, 1] per channel, mapped affinely onto the channel's bounds
   (u = −1 → low, 1 → high; clipped first). Every action channel of ours is bounded (the
