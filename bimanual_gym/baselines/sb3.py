@@ -37,7 +37,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from bimanual_gym._extras import require
+from bimanual_gym._extras import progress_bar, require
 from bimanual_gym.wrappers import NormalizeChannels, TaskSpaceAction
 
 ALGOS = ("ppo", "sac")
@@ -236,16 +236,9 @@ def train(config: RLConfig, out: Path, progress: bool = True) -> dict[str, Any]:
         def __init__(self) -> None:
             super().__init__()
             self.next_eval = config.eval_every_steps
-            self.bar = None
-            if progress:
-                try:
-                    from tqdm import tqdm
-
-                    self.bar = tqdm(
-                        total=config.total_steps, desc=f"{config.algo} {task_name(config.env_id)}"
-                    )
-                except ImportError:
-                    self.bar = None
+            self.bar = progress_bar(
+                config.total_steps, f"{config.algo} {task_name(config.env_id)}", "step", progress
+            )
 
         def _on_step(self) -> bool:
             if self.bar is not None:

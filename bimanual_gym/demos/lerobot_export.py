@@ -71,6 +71,7 @@ from typing import Any
 
 import numpy as np
 
+from bimanual_gym._extras import progress_bar
 from bimanual_gym.demos.recording import (
     Episode,
     episode_paths,
@@ -471,13 +472,7 @@ class _NoBar:
 
 
 def _progress_bar(total: int, enabled: bool, description: str):
-    if not enabled:
-        return _NoBar()
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        return _NoBar()
-    return tqdm(total=total, desc=description, unit="frame")
+    return progress_bar(total, description, "frame", enabled) or _NoBar()
 
 
 def _episode_key(index: int) -> str:

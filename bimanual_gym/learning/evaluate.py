@@ -13,13 +13,13 @@ stalls costs the evaluation no more than that).
 from __future__ import annotations
 
 import math
-import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from bimanual_gym._extras import progress_bar
 from bimanual_gym.wrappers import RobotPolicy
 
 Z_95 = 1.959963984540054  # two-sided 95 % normal quantile
@@ -48,16 +48,6 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def _bar(total: int, desc: str, enabled: bool):
-    if not enabled:
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return None
-    return tqdm(total=total, desc=desc, unit="ep", file=sys.stderr, leave=False)
-
-
 def rollouts(
     policy: Any,
     env_spec: dict[str, Any],
@@ -77,7 +67,7 @@ def rollouts(
     if target == "autonomy":
         env = RobotPolicy(env, policy)
     rest = env.unwrapped.home_action()
-    bar = _bar(len(seeds), desc, progress)
+    bar = progress_bar(len(seeds), desc, "ep", progress)
     out = []
     for seed in seeds:
         obs, info = env.reset(seed=seed)

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from bimanual_gym._extras import require
+from bimanual_gym._extras import progress_bar, require
 from bimanual_gym.learning.data import TARGETS, LabelSpace, load_demonstrations
 from bimanual_gym.learning.evaluate import results_table, rollouts, summarise
 from bimanual_gym.learning.policies import LEARNERS, POLICY_CONFIGS, load_policy
@@ -69,16 +69,6 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.minutes must be > 0, got {self.minutes}")
         if not self.step_factor > 0:
             raise ValueError(f"TrainConfig.step_factor must be > 0, got {self.step_factor}")
-
-
-def _bar(total: int, desc: str, enabled: bool):
-    if not enabled:
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return None
-    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr)
 
 
 def _max_steps(policy: Any, factor: float) -> int:
@@ -176,7 +166,7 @@ def train(
     )
     curve, losses, best = [], [], None
     trained_s, step, stop = 0.0, 0, False
-    bar = _bar(config.steps, f"train {config.policy}", progress)
+    bar = progress_bar(config.steps, f"train {config.policy}", "step", progress)
     while not stop:
         start = time.perf_counter()
         losses.append(learner.train_step(rng))
