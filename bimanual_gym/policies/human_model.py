@@ -50,7 +50,8 @@ class OperatorParams:
     armband_rotation: int = 0  # forearm armband rotated by this many pods
     grasp_cocontraction: float = 0.6  # fraction of maximal co-contraction while holding
     relaxed_cocontraction: float = 0.10
-    # How far inside the box faces the operator presses. 5 cm: with the references' velocity
+    # How far inside the box faces the operator presses. Tuned, not measured (000 gives no
+    # squeeze; a parameter for issue 14's sensitivity table). 5 cm: with the references' velocity
     # fed forward (control/impedance.py) the arms follow the hands' motor noise instead of
     # low-passing it behind a 0.26 s lag, and 4 cm then lost the grip in 20 of 50 BoxPickPlace
     # episodes (both pads' force dropping to 0 as the hands' independent noise parted them).
