@@ -13,6 +13,9 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+# The operator's two sides: every per-arm channel name, operator state and robot part of a
+# two-handed setup is prefixed with one of these (the one definition; import it from here).
+SIDES = ("left", "right")
 QUAT_AXES = ("w", "x", "y", "z")
 VEC3_AXES = ("x", "y", "z")
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bimanual_gym.channels import SIDES
 from bimanual_gym.envs import make_box_pick_place
 from bimanual_gym.geometry import axis_angle_to_quat, quat_angle, quat_mul
 from bimanual_gym.interface.gestures import Gesture
 
-SIDES = ("left", "right")
 MAX_EE_RADIUS_M = 1.5
 MAX_JOINT_SPEED_RAD_S = 50.0
 N_VALID = 20  # valid samples before the bad ones (the engage from home, 0.27 s, is over)

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import bimanual_gym
+from bimanual_gym.channels import SIDES
 
 XML = Path(bimanual_gym.__file__).parent / "robots" / "assets" / "baxter" / "baxter.xml"
-SIDES = ("left", "right")
 JOINTS = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
 RANGES = {
     "s0": (-1.7016, 1.7016),

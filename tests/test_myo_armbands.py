@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bimanual_gym.channels import SIDES
 from bimanual_gym.envs.box_pick_place import BoxPickPlace
 from bimanual_gym.geometry import axis_angle_to_quat, mat_to_quat, quat_angle, quat_mul, rot_y
 from bimanual_gym.interface.arm_kinematics import Anthropometry
@@ -23,7 +24,6 @@ from bimanual_gym.interface.myo_armbands import (
 )
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
-SIDES = ("left", "right")
 SEGMENTS = ("upper_arm", "forearm", "hand")
 
 # Distinct segment lengths (and an off-centre torso), so a swapped segment or a hard-coded

@@ -14,6 +14,7 @@ from real_myo import (
     stiffening_trial,
 )
 
+from bimanual_gym.channels import SIDES
 from bimanual_gym.envs import make_box_pick_place
 from bimanual_gym.geometry import axis_angle_to_quat, quat_conj, quat_mul, rotvec_to_quat
 from bimanual_gym.inputs import ChannelRecording, RecordingSource, drive
@@ -21,7 +22,6 @@ from bimanual_gym.interface.arm_kinematics import arm_segments_from_hand, calibr
 from bimanual_gym.interface.gestures import Gesture
 from bimanual_gym.interface.myo_armbands import ArmCalibration, MyoConfig
 
-SIDES = ("left", "right")
 SEGMENTS = ("upper_arm", "forearm", "hand")
 
 

@@ -46,10 +46,10 @@ import gymnasium as gym
 import numpy as np
 
 from bimanual_gym._extras import require
-from bimanual_gym.channels import ChannelLayout
+from bimanual_gym.channels import SIDES, ChannelLayout
 from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S, check_channel_names
 from bimanual_gym.interface.emg import MYO_SAMPLE_RATE_HZ, EmgFrontEnd, EmgFrontEndConfig
-from bimanual_gym.interface.myo_armbands import SEGMENTS, SIDES, myo_layout
+from bimanual_gym.interface.myo_armbands import SEGMENTS, myo_layout
 
 IMU_STREAM_TYPE = "MoCap"  # XDF content type for motion-capture data
 EMG_STREAM_TYPE = "EMG"  # XDF content type

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bimanual_gym.channels import SIDES
 from bimanual_gym.geometry import mat_to_quat, quat_conj, quat_mul, quat_to_mat, rotvec_between
 
-SIDES = ("left", "right")
 SEGMENTS = ("upper_arm", "forearm", "hand")
 
 # Default elbow direction of the inverse kinematics: straight down, tilted this far outward

@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bimanual_gym.autonomy import IndependentDualArm
-from bimanual_gym.channels import ChannelLayout, quat, values
+from bimanual_gym.channels import SIDES, ChannelLayout, quat, values
 from bimanual_gym.geometry import quat_angle, quat_mul, rotvec_between, rotvec_to_quat
 from bimanual_gym.interface.arm_kinematics import (
     Anthropometry,
@@ -65,7 +65,6 @@ from bimanual_gym.interface.stiffness import (
 )
 from bimanual_gym.trajectory import min_jerk
 
-SIDES = ("left", "right")
 SEGMENTS = ("upper_arm", "forearm", "hand")
 EMG_CHANNELS = 8  # one Myo armband
 # Myo IMU rate, 50 Hz: the operator channels arrive at the sensor rate (docs/architecture.md).

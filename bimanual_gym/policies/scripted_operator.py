@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bimanual_gym.channels import SIDES
 from bimanual_gym.geometry import axis_angle_to_quat, quat_mul, rotvec_to_quat
 from bimanual_gym.interface.arm_kinematics import SEGMENTS, arm_segments_from_hand
 from bimanual_gym.interface.emg import (
@@ -26,8 +27,6 @@ from bimanual_gym.interface.gestures import Gesture
 from bimanual_gym.interface.myo_armbands import ArmCalibration, MyoConfig, myo_layout
 from bimanual_gym.policies.human_model import N_EMG, OperatorParams
 from bimanual_gym.trajectory import min_jerk
-
-SIDES = ("left", "right")
 
 
 def _slerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:

@@ -13,8 +13,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from bimanual_gym.channels import SIDES
+
 ASSETS = Path(__file__).parent / "assets"
-SIDES = ("left", "right")
 
 
 @dataclass(frozen=True)
