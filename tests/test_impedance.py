@@ -6,7 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from bimanual_gym.control.impedance import ArmTargets, ImpedanceConfig
+from bimanual_gym.control.impedance import ImpedanceConfig
+from bimanual_gym.control.references import PoseReference
 from bimanual_gym.envs import make_box_pick_place
 
 
@@ -79,7 +80,7 @@ def _targets_near_ee(env, side, rng, stiffness):
     small = rng.uniform(-0.08, 0.08, 3)
     dq = np.concatenate([[1.0], 0.5 * small])
     quat = _quat_mul(quat, dq / np.linalg.norm(dq))
-    return ArmTargets(pos=pos, quat_wxyz=quat, stiffness=stiffness)
+    return PoseReference(pos=pos, quat_wxyz=quat, stiffness=stiffness)
 
 
 def _command(env, targets):
@@ -172,7 +173,7 @@ def test_torques_match_eq8_with_the_reference_velocity(env, full):
             first[side] = _targets_near_ee(env, side, rng, stiffness)
             turn = rng.uniform(-0.01, 0.01, 3)  # 0.5 rad/s at most
             dq = np.concatenate([[1.0], 0.5 * turn])
-            second[side] = ArmTargets(
+            second[side] = PoseReference(
                 first[side].pos + rng.uniform(-0.01, 0.01, 3),  # 0.5 m/s at most per axis
                 _quat_mul(first[side].quat_wxyz, dq / np.linalg.norm(dq)),
                 stiffness,
@@ -204,7 +205,9 @@ def test_reference_velocity_is_capped_and_can_be_switched_off(env):
     _random_state(env, rng)
     k = np.array([300.0] * 3 + [30.0] * 3)
     a = _targets_near_ee(env, "left", rng, k)
-    jump = ArmTargets(a.pos + np.array([0.3, 0.0, 0.0]), a.quat_wxyz, k)  # 15 m/s over one period
+    jump = PoseReference(
+        a.pos + np.array([0.3, 0.0, 0.0]), a.quat_wxyz, k
+    )  # 15 m/s over one period
     c, i = env.controller, env.controller.side_index("left")
     _command(env, {"left": a})
     env.data.time += 0.02
@@ -218,7 +221,7 @@ def test_reference_velocity_is_capped_and_can_be_switched_off(env):
     assert not c.reference_velocity.any()
     assert not env.model.actuator_biasprm[: 6 * len(env.sides), 0].any()
     # q and -q are the same orientation: a sign flip of the reference is no rotation.
-    flipped = ArmTargets(a.pos, -a.quat_wxyz, k)
+    flipped = PoseReference(a.pos, -a.quat_wxyz, k)
     env.data.time += 0.02
     _command(env, {"left": flipped})
     assert np.abs(c.reference_velocity[i, 3:]).max() < 1e-9
@@ -262,7 +265,7 @@ def test_zero_error_gives_only_gravity_compensation(env):
         mujoco.mju_mat2Quat(quat, data.site_xmat[ctrl.site_id])
         pos = data.site_xpos[ctrl.site_id].copy()
         env.controller.posture[i] = data.qpos[ctrl.qpos_ids]  # posture error zero too
-        targets[side] = ArmTargets(pos, quat, np.array([600.0] * 3 + [60.0] * 3))
+        targets[side] = PoseReference(pos, quat, np.array([600.0] * 3 + [60.0] * 3))
     env.controller.command(data, targets)
     mujoco.mj_forward(model, data)
     env.controller.posture[:] = saved
@@ -283,7 +286,7 @@ def test_torque_linear_in_stiffness(env):
     torques = []
     for scale in (1.0, 2.0):
         stiffness = scale * target.stiffness
-        _command(env, {"right": ArmTargets(target.pos, target.quat_wxyz, stiffness)})
+        _command(env, {"right": PoseReference(target.pos, target.quat_wxyz, stiffness)})
         mujoco.mj_forward(model, data)
         torques.append(data.qfrc_actuator[ctrl.dof_ids].copy())
     env.controller.config = saved
@@ -378,7 +381,7 @@ def test_reference_velocity_low_pass_keeps_sensor_noise_out(env):
     previous = base.pos
     for _ in range(200):
         pos = base.pos + rng.normal(0.0, 0.0015, 3)
-        _command(env, {"left": ArmTargets(pos, base.quat_wxyz, k)})
+        _command(env, {"left": PoseReference(pos, base.quat_wxyz, k)})
         env.data.time += 0.02
         fed.append(c.reference_velocity[i, :3].copy())
         raw.append((pos - previous) / 0.02)

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 import bimanual_gym  # noqa: F401
-from bimanual_gym.control.impedance import ArmTargets
-from bimanual_gym.control.kinematic import JointReference, PoseReference
+from bimanual_gym.control.references import JointReference, PoseReference
 from bimanual_gym.demos.recording import _targets_row
 from bimanual_gym.policies import ScriptedOperator
 from bimanual_gym.wrappers import RobotPolicy
@@ -30,6 +29,9 @@ def _same(a, b):
     assert type(a) is type(b)
     for field in a.__dataclass_fields__:
         x, y = getattr(a, field), getattr(b, field)
+        if x is None or y is None:
+            assert x is y, field
+            continue
         assert np.allclose(x, y, rtol=0, atol=1e-12), field
         assert np.shape(x) == np.shape(y), field
 
@@ -41,7 +43,7 @@ def test_impedance_rows_round_trip(operator):
     quat /= np.linalg.norm(quat)
     a = rng.normal(size=(6, 6))
     for k in (np.array([300.0, 400, 500, 10, 20, 30]), a @ a.T):
-        ref = ArmTargets(pos=rng.normal(size=3), quat_wxyz=quat, stiffness=k)
+        ref = PoseReference(pos=rng.normal(size=3), quat_wxyz=quat, stiffness=k)
         _same(ctrl.reference_from_row("left", np.array(ctrl.reference_row("left", ref))), ref)
     row = np.array(ctrl.reference_row("left", ref))
     row[3:7] *= 2.0  # a regressed quaternion is not unit: normalised
@@ -55,8 +57,8 @@ def test_kinematic_rows_round_trip():
     ctrl = gym.make("bimanual_gym/WhiteboardPose-v0").unwrapped.controller
     quat = np.array([0.5, 0.5, -0.5, 0.5])
     refs = [
-        PoseReference(np.array([0.6, 0.1, 0.2]), quat, True, True, False),
-        PoseReference(np.array([0.6, 0.1, 0.2]), quat, False, False, True),
+        PoseReference(np.array([0.6, 0.1, 0.2]), quat, engaged=True, track_orientation=False),
+        PoseReference(np.array([0.6, 0.1, 0.2]), quat, engaged=False, track_position=False),
         JointReference(np.linspace(-1, 1, 7), True),
         JointReference(np.linspace(-1, 1, 7), False),
     ]
@@ -74,7 +76,9 @@ def _home_row(env):
     k = np.array([700.0, 650, 600, 40, 35, 30])
     return np.concatenate(
         [
-            u.controller.reference_row(side, ArmTargets(pos + np.array([0.0, 0.0, 0.05]), quat, k))
+            u.controller.reference_row(
+                side, PoseReference(pos + np.array([0.0, 0.0, 0.05]), quat, k)
+            )
             for side, (pos, quat) in u.task.home_hand_poses.items()
         ]
     )

@@ -48,11 +48,22 @@ All arms are commanded together, their per-arm algebra vectorised over arms (one
 operation for both arms: the controller runs in Python once per operator step, and at 50 Hz
 the cost of a call matters more than its size).
 
-Nullspace posture: the Panda is redundant (7 joints, 6-D task). A fixed tendon whose
-coefficients are the unit null vector n of J (J n = 0) carries one more affine actuator:
-``tau_null = n (-k_n n.(q - q_0) - d_n n.q')`` = ``(I - J^T J^+T)(-k_n (q - q_0) - d_n q')``,
-the classic static nullspace projection of a joint-space posture spring, which applies no
-force at the end effector. n is refreshed every operator step.
+Nullspace posture: a chain with more joints than the task's six (the Panda's 7, 004's torso + arm
+10) has a kernel of J of dimension k = n - 6 (zero for a 4- or 5-DoF arm: no posture term). One
+fixed tendon per kernel direction, whose coefficients are an orthonormal basis n_1..n_k of ker J,
+carries one more affine actuator each: ``tau_null = sum_j n_j (-k_n n_j.(q - q_0) - d_n
+n_j.q')`` = ``N N^T (-k_n (q - q_0) - d_n q')`` with ``N N^T = I - J^T J^+T``, the classic
+static nullspace projection of a joint-space posture spring, which applies no force at the end
+effector. The basis is refreshed every operator step, continuous in time (the previous one
+projected on the new kernel, then Gram-Schmidt).
+
+Robots of any kind: the controller is built from the robots' parts
+(:class:`~bimanual_gym.robots.parts.RobotPart`): every arm part gets a target frame and the six
+impedance actuators, on its whole kinematic chain (the joints of the torso or base carrying it
+too); a base part gets velocity servos on its x, y, yaw joints (:class:`BaseVelocityReference`);
+a declared pair of arms gets a coupling spring (:class:`SpringReference`, 004): six more
+site-transmission actuators from one hand's site to the other's (``refsite``), so MuJoCo applies
+the spring to both hands, equal and opposite, every physics step.
 """
 
 from __future__ import annotations
@@ -64,22 +75,34 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from bimanual_gym.robots.panda import ArmModel, ArmMount, attach_arm
+from bimanual_gym.control.references import (
+    BaseVelocityReference,
+    Dispatch,
+    PoseReference,
+    SpringReference,
+    check_keys,
+    spring_key,
+)
+from bimanual_gym.robots.parts import (
+    ArmHandles,
+    ArmMount,
+    PartKind,
+    RobotPart,
+    arm_handles,
+    arm_parts,
+    attach_arm,
+    chain_joints,
+    chain_posture,
+    joint_ids,
+    part_named,
+)
 
 _AFFINE = mujoco.mjtBias.mjBIAS_AFFINE
-
-
-@dataclass(frozen=True)
-class ArmTargets:
-    """References for one arm, in the world frame.
-
-    ``stiffness`` is either the diagonal (6,) of K — [N/m] x3 for translation, then [Nm/rad] x3
-    — or a full symmetric positive semi-definite (6, 6) K, expressed in the target frame.
-    """
-
-    pos: np.ndarray
-    quat_wxyz: np.ndarray
-    stiffness: np.ndarray
+TASK_DIM = 6  # a pose: 3 translations, 3 rotations
+# Velocity servo gain of a mobile base's x, y, yaw joints [N s/m, N m s/rad]: a base's drives
+# track their wheel velocities through their own loop; ours stiff enough to follow a 50 Hz
+# reference within a step for a base of ~50 kg (time constant m / k_v = 25 ms).
+BASE_VELOCITY_GAIN = 2000.0
 
 
 @dataclass(frozen=True)
@@ -119,85 +142,128 @@ class ImpedanceConfig:
                 raise ValueError(f"ImpedanceConfig.{name} must be >= 0, got {getattr(self, name)}")
 
 
-def add_cartesian_impedance(
-    scene: mujoco.MjSpec, arm: ArmModel, mounts: Sequence[ArmMount]
-) -> None:
-    """Add every arm's target frame, impedance actuators and posture tendon to ``scene``.
+def null_dimension(parts: Sequence[RobotPart], part: RobotPart) -> int:
+    """k = n - 6: the kernel dimension of a full-rank Jacobian of ``part``'s chain (module
+    docstring); 0 for a chain of 6 joints or fewer."""
+    return max(0, len(chain_joints(tuple(parts), part)) - TASK_DIM)
 
-    The arms must already be attached under their mounts' prefixes. The impedance actuators of
-    all arms come first and consecutively, then the posture actuators, so the controller
-    writes each kind of gain in one go. Gains are placeholders here: :class:`CartesianImpedance`
-    writes them every operator step.
+
+def _posture_name(part: str, j: int, k: int) -> str:
+    # One direction keeps the plain name (the Panda's and Baxter's 7-DoF arms).
+    return f"{part}/posture" if k == 1 else f"{part}/posture{j}"
+
+
+def add_cartesian_impedance(
+    scene: mujoco.MjSpec,
+    parts: Sequence[RobotPart],
+    springs: Sequence[tuple[str, str]] = (),
+    base_gain: float = BASE_VELOCITY_GAIN,
+) -> None:
+    """Add every arm part's target frame, impedance actuators and posture tendons, the coupling
+    springs between the ``springs`` pairs of arms, and every base part's velocity servos.
+
+    The parts must already be in the scene. The impedance actuators of all arms come first and
+    consecutively, then the posture actuators, then the springs, then the bases, so the
+    controller writes each kind of gain in one go. Gains are placeholders here:
+    :class:`CartesianImpedance` writes them every operator step.
     """
+    parts = tuple(parts)
+    arms = arm_parts(parts)
     scene.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    for mount in mounts:
-        p = mount.prefix
-        target = scene.worldbody.add_body(name=f"{p}target", mocap=True)
-        target.add_site(name=f"{p}target", group=4, size=[0.01, 0.01, 0.01])
-    for mount in mounts:
-        p = mount.prefix
-        for i in range(6):
+    for part in arms:
+        target = scene.worldbody.add_body(name=f"{part.name}/target", mocap=True)
+        target.add_site(name=f"{part.name}/target", group=4, size=[0.01, 0.01, 0.01])
+    for part in arms:
+        for i in range(TASK_DIM):
             scene.add_actuator(
-                name=f"{p}impedance{i}",
+                name=f"{part.name}/impedance{i}",
                 trntype=mujoco.mjtTrn.mjTRN_SITE,
-                target=f"{p}{arm.ee_site}",
-                refsite=f"{p}target",
+                target=part.ee_site,
+                refsite=f"{part.name}/target",
                 gear=np.eye(6)[i],
                 gainprm=[0.0] * 10,
                 biastype=_AFFINE,
                 biasprm=[0.0] * 10,
             )
-    for mount in mounts:
-        p = mount.prefix
-        tendon = scene.add_tendon(name=f"{p}posture")
-        for joint in arm.joints:
-            tendon.wrap_joint(f"{p}{joint}", 1.0 / np.sqrt(arm.n_joints))
-        scene.add_actuator(
-            name=f"{p}posture",
-            trntype=mujoco.mjtTrn.mjTRN_TENDON,
-            target=f"{p}posture",
-            gainprm=[0.0] * 10,
-            biastype=_AFFINE,
-            biasprm=[0.0] * 10,
-        )
+    for part in arms:
+        chain = chain_joints(parts, part)
+        k = null_dimension(parts, part)
+        for j in range(k):
+            name = _posture_name(part.name, j, k)
+            tendon = scene.add_tendon(name=name)
+            for joint in chain:
+                tendon.wrap_joint(joint, 1.0 / np.sqrt(len(chain)))
+            scene.add_actuator(
+                name=name,
+                trntype=mujoco.mjtTrn.mjTRN_TENDON,
+                target=name,
+                gainprm=[0.0] * 10,
+                biastype=_AFFINE,
+                biasprm=[0.0] * 10,
+            )
+    for first, second in springs:
+        a, b = part_named(arms, first), part_named(arms, second)
+        for i in range(TASK_DIM):
+            scene.add_actuator(
+                name=f"{spring_key(first, second)}/spring{i}",
+                trntype=mujoco.mjtTrn.mjTRN_SITE,
+                target=a.ee_site,
+                refsite=b.ee_site,
+                gear=np.eye(6)[i],
+                gainprm=[0.0] * 10,
+                biastype=_AFFINE,
+                biasprm=[0.0] * 10,
+            )
+    for part in parts:
+        if part.kind is PartKind.BASE:
+            for joint in part.joints:
+                scene.add_actuator(
+                    name=f"{joint}_velocity",
+                    trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                    target=joint,
+                    gainprm=[base_gain] + [0.0] * 9,
+                    biastype=_AFFINE,
+                    biasprm=[0.0, 0.0, -base_gain] + [0.0] * 7,
+                )
 
 
 @dataclass(frozen=True)
 class ImpedanceArms:
-    """Identical arms on their mounts, each under Cartesian impedance (000's two Pandas): the
+    """Arms on their mounts, each under Cartesian impedance (000's two Pandas; arms of
+    different models and DoF alike), optionally coupled by springs between pairs of them: the
     ``Robots`` of a task (see :class:`~bimanual_gym.envs.teleop_env.Robots`)."""
 
-    arm: ArmModel
     mounts: tuple[ArmMount, ...]
     floor_z: float = -0.75  # [m]: the arms stand on a 0.75 m table
+    springs: tuple[tuple[str, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        names = [m.name for m in self.mounts]
+        if len(set(names)) != len(names):
+            raise ValueError(f"arm names must be distinct, got {names}")
+
+    @property
+    def parts(self) -> tuple[RobotPart, ...]:
+        return tuple(m.part for m in self.mounts)
 
     @property
     def sides(self) -> tuple[str, ...]:
-        return tuple(m.side for m in self.mounts)
+        return tuple(m.name for m in self.mounts)
 
     def new_spec(self) -> mujoco.MjSpec:
         return mujoco.MjSpec()
 
     def build(self, spec: mujoco.MjSpec) -> None:
         for mount in self.mounts:
-            attach_arm(spec, self.arm, mount)
-        add_cartesian_impedance(spec, self.arm, self.mounts)
+            attach_arm(spec, mount)
+        add_cartesian_impedance(spec, self.parts, self.springs)
 
     def controller(
-        self, model: mujoco.MjModel, config: ImpedanceConfig | None
+        self, model: mujoco.MjModel, config: ImpedanceConfig | None, period_s: float
     ) -> CartesianImpedance:
-        return CartesianImpedance(model, self.arm, self.mounts, config)
-
-
-@dataclass(frozen=True)
-class ArmHandles:
-    """One arm's ids in the compiled model, resolved once (``mocap_id`` -1: no target frame)."""
-
-    side: str
-    site_id: int
-    mocap_id: int
-    qpos_ids: np.ndarray
-    dof_ids: np.ndarray
+        # The impedance law needs no period: the reference velocity is differenced over the
+        # time between two commands, read from data.time.
+        return CartesianImpedance(model, self.parts, config, self.springs)
 
 
 def _consecutive(ids: np.ndarray, what: str) -> slice:
@@ -206,57 +272,97 @@ def _consecutive(ids: np.ndarray, what: str) -> slice:
     return slice(int(ids[0]), int(ids[0]) + ids.size)
 
 
+def _index(ids: np.ndarray) -> slice | np.ndarray:
+    """A slice where ``ids`` are consecutive (a cheaper gather), else the ids themselves."""
+    if np.array_equal(ids, ids[0] + np.arange(ids.size)):
+        return slice(int(ids[0]), int(ids[0]) + ids.size)
+    return ids
+
+
 class CartesianImpedance:
-    """The controllers of all arms; names are resolved to ids once, here.
+    """The controller of every part; names are resolved to ids once, here.
 
     :meth:`command` is called once per operator step: it writes the target frames, the gains
     and the posture projections; MuJoCo then applies eq. 8 at every physics step until the
-    next call. Per-arm results (``gains``, ``damping``, ``gears``, ``null``) are arrays whose
-    first axis follows ``sides``.
+    next call. Per-arm results (``gains``, ``damping``, ``gears``) are arrays whose first axis
+    follows ``sides`` (the arm parts); ``null`` and ``posture`` are lists, one (k, n) basis and
+    one (n,) posture per arm (n: its chain's joints).
     """
 
     def __init__(
         self,
         model: mujoco.MjModel,
-        arm: ArmModel,
-        mounts: Sequence[ArmMount],
+        parts: Sequence[RobotPart],
         config: ImpedanceConfig | None = None,
+        springs: Sequence[tuple[str, str]] = (),
     ) -> None:
         self.config = config or ImpedanceConfig()
-        self.arm = arm
-        self.sides = tuple(m.side for m in mounts)
+        self.parts = tuple(parts)
+        arms = arm_parts(self.parts)
+        self.sides = tuple(p.name for p in arms)
         self._model = model
-        n, nj = len(mounts), arm.n_joints
-        self.arms: dict[str, ArmHandles] = {}
-        for m in mounts:
-            p = m.prefix
-            joint_ids = [model.joint(f"{p}{j}").id for j in arm.joints]
-            dof_ids = model.jnt_dofadr[joint_ids]
-            _consecutive(dof_ids, f"{p} arm dofs")
-            self.arms[m.side] = ArmHandles(
-                side=m.side,
-                site_id=model.site(f"{p}{arm.ee_site}").id,
-                mocap_id=int(model.body_mocapid[model.body(f"{p}target").id]),
-                qpos_ids=model.jnt_qposadr[joint_ids],
-                dof_ids=dof_ids,
-            )
+        n = len(arms)
+        self.arms: dict[str, ArmHandles] = {
+            p.name: arm_handles(model, p, f"{p.name}/target") for p in arms
+        }
         handles = list(self.arms.values())
         self._sites = [h.site_id for h in handles]
         self._mocap = np.array([h.mocap_id for h in handles])
         imp = np.array(
-            [model.actuator(f"{m.prefix}impedance{i}").id for m in mounts for i in range(6)]
+            [model.actuator(f"{p.name}/impedance{i}").id for p in arms for i in range(TASK_DIM)]
         )
         self._imp = _consecutive(imp, "impedance actuators")
-        posture = np.array([model.actuator(f"{m.prefix}posture").id for m in mounts])
-        self._posture_act = _consecutive(posture, "posture actuators")
-        self._wrap_idx = np.concatenate(
+        # Each arm's kinematic chain (carrier parts' joints first) and its kernel dimension.
+        self._null_dim = [null_dimension(self.parts, p) for p in arms]
+        chains = [joint_ids(model, chain_joints(self.parts, p)) for p in arms]
+        self._chain_qpos = [q for q, _ in chains]
+        self._dofs = [_index(v) for _, v in chains]
+        posture_names = [
+            _posture_name(p.name, j, k)
+            for p, k in zip(arms, self._null_dim, strict=True)
+            for j in range(k)
+        ]
+        posture = np.array([model.actuator(name).id for name in posture_names], dtype=int)
+        self._posture_act = _consecutive(posture, "posture actuators") if posture.size else None
+        self._wrap_idx = np.array(
             [
-                model.tendon_adr[t] + np.arange(model.tendon_num[t])
-                for t in (model.tendon(f"{m.prefix}posture").id for m in mounts)
-            ]
+                model.tendon_adr[t] + i
+                for t in (model.tendon(name).id for name in posture_names)
+                for i in range(model.tendon_num[t])
+            ],
+            dtype=int,
         )
-        if self._wrap_idx.size != n * nj:
-            raise ValueError("each posture tendon must list the arm's joints")
+        chains_q = [q for q, _ in chains]
+        if self._wrap_idx.size != sum(
+            k * q.size for k, q in zip(self._null_dim, chains_q, strict=True)
+        ):
+            raise ValueError("each posture tendon must list the arm's chain of joints")
+        # Springs between pairs of arms, and the bases' velocity servos.
+        self._springs: dict[str, np.ndarray] = {}
+        for first, second in springs:
+            key = spring_key(first, second)
+            ids = np.array([model.actuator(f"{key}/spring{i}").id for i in range(TASK_DIM)])
+            self._springs[key] = ids
+        self._bases: dict[str, np.ndarray] = {
+            p.name: np.array([model.actuator(f"{j}_velocity").id for j in p.joints])
+            for p in self.parts
+            if p.kind is PartKind.BASE
+        }
+        self._accepts: dict[str, tuple[type, ...]] = {
+            **dict.fromkeys(self.sides, (PoseReference,)),
+            **dict.fromkeys(self._springs, (SpringReference,)),
+            **dict.fromkeys(self._bases, (BaseVelocityReference,)),
+        }
+        self._pose_dispatch = Dispatch({PoseReference: self._write_pose})
+        self._spring_dispatch = Dispatch({SpringReference: self._write_spring})
+        self._base_dispatch = Dispatch({BaseVelocityReference: self._base_velocity})
+        self._row_dispatch = Dispatch(
+            {
+                PoseReference: self._pose_row,
+                SpringReference: self._spring_row,
+                BaseVelocityReference: self._base_row,
+            }
+        )
 
         # Working arrays (views into them are fixed, so no allocation per step but results).
         nv = model.nv
@@ -271,12 +377,11 @@ class CartesianImpedance:
         self._eye = np.broadcast_to(np.eye(6), (n, 6, 6))
         self._k = np.zeros((n, 6))
         self._identity_gears = True
-        self._dofs = [_consecutive(h.dof_ids, f"{h.side} arm dofs") for h in handles]
         self._y = np.empty(6)
         self._jv = np.empty(6)
         self._jjt = np.empty((6, 6))
-        self._arm_jac = np.empty((6, nj))
-        self._joint_axes = np.eye(nj)
+        self._arm_jac = [np.empty((6, q.size)) for q in chains_q]
+        self._joint_axes = [np.eye(q.size) for q in chains_q]
         self._gear = model.actuator_gear[self._imp].reshape(n, 6, 6)  # views into the model
         self._bias = model.actuator_biasprm[self._imp]
         self._bias_k, self._bias_d = self._bias[:, 1], self._bias[:, 2]
@@ -289,12 +394,19 @@ class CartesianImpedance:
         self._jac_t_blocks = self._jac_t.reshape(n, 2, 3, nv)
         self._jac_t_flat = self._jac_t.reshape(n * 6, nv)
         self._minv_jt_arms = self._minv_jt.reshape(n, 6, nv)
-        self._posture_bias = model.actuator_biasprm[self._posture_act]
+        self._posture_bias = (
+            model.actuator_biasprm[self._posture_act]
+            if self._posture_act is not None
+            else np.zeros((0, 10))
+        )
         self._gear[:] = np.eye(6)
 
-        #: Posture q_0 the nullspace term pulls each arm to [rad], (n, n_joints).
-        self.posture = np.tile(np.asarray(arm.posture, dtype=float), (n, 1))
+        #: Posture q_0 the nullspace term pulls each arm's chain to [rad], one (n,) per arm.
+        self.posture = [np.asarray(chain_posture(self.parts, p), dtype=float) for p in arms]
         self.reset()
+
+    def accepts(self) -> dict[str, tuple[type, ...]]:
+        return dict(self._accepts)
 
     def reset(self, data: mujoco.MjData | None = None) -> None:
         """Forget the history (the null vectors' continuity) and zero every gain, as at
@@ -304,17 +416,24 @@ class CartesianImpedance:
         the null-space posture becomes the arms' current one, so holding still is an
         equilibrium of the whole controller.
         """
-        n, nj = len(self.sides), self.arm.n_joints
+        n = len(self.sides)
         if data is not None:
             for i, h in enumerate(self.arms.values()):
                 data.mocap_pos[h.mocap_id] = data.site_xpos[h.site_id]
                 mujoco.mju_mat2Quat(data.mocap_quat[h.mocap_id], data.site_xmat[h.site_id])
-                self.posture[i] = data.qpos[h.qpos_ids]
+                self.posture[i] = data.qpos[self._chain_qpos[i]]
+            for ids in self._bases.values():
+                data.ctrl[ids] = 0.0
         self._bias[:] = 0.0
         self._posture_bias[:] = 0.0
+        for ids in self._springs.values():
+            self._model.actuator_biasprm[ids] = 0.0
         self._gear[:] = np.eye(6)
         self._identity_gears = True
-        self.null = np.full((n, nj), 1.0 / np.sqrt(nj))
+        self.null = [
+            np.full((k, q.size), 1.0 / np.sqrt(q.size))
+            for k, q in zip(self._null_dim, self._chain_qpos, strict=True)
+        ]
         self.gains = np.zeros((n, 6))
         self.damping = np.zeros((n, 6))
         self.gears = self._eye
@@ -331,21 +450,33 @@ class CartesianImpedance:
         except ValueError:
             raise KeyError(f"no arm {side!r}; arms: {self.sides}") from None
 
-    def command(self, data: mujoco.MjData, targets: Mapping[str, ArmTargets]) -> None:
-        """Send one operator step's references (pose and stiffness per arm) to all arms."""
+    def _write_pose(self, side: str, t: PoseReference, a: int, data: mujoco.MjData) -> bool:
+        """Arm ``a``'s target frame, rotation and Jacobian; True where its K is diagonal."""
+        if t.stiffness is None:
+            raise ValueError(f"{side}: the Cartesian impedance needs a stiffness in its reference")
+        if not (t.engaged and t.track_position and t.track_orientation):
+            raise ValueError(f"{side}: the Cartesian impedance tracks the whole pose, always")
+        data.mocap_pos[self._mocap[a]] = t.pos
+        data.mocap_quat[self._mocap[a]] = t.quat_wxyz
+        mujoco.mju_quat2Mat(self._R[a], t.quat_wxyz)
+        jac = self._jac
+        mujoco.mj_jacSite(self._model, data, jac[a, :3], jac[a, 3:], self._sites[a])
+        if t.stiffness.ndim == 1:
+            self._k[a] = t.stiffness
+            return True
+        return False
+
+    def command(self, data: mujoco.MjData, targets: Mapping[str, PoseReference]) -> None:
+        """Send one operator step's references: pose and stiffness per arm (required), the
+        springs' and the bases' (optional: a spring left out is off, a base stops)."""
         model, config = self._model, self.config
+        if len(targets) != len(self.sides):
+            check_keys(self._accepts, targets)
         arm_targets = [targets[side] for side in self.sides]
         gains, jac = self._k, self._jac
         diagonal = True
         for a, t in enumerate(arm_targets):
-            data.mocap_pos[self._mocap[a]] = t.pos
-            data.mocap_quat[self._mocap[a]] = t.quat_wxyz
-            mujoco.mju_quat2Mat(self._R[a], t.quat_wxyz)
-            mujoco.mj_jacSite(model, data, jac[a, :3], jac[a, 3:], self._sites[a])
-            if t.stiffness.ndim == 1:
-                gains[a] = t.stiffness
-            else:
-                diagonal = False
+            diagonal &= self._pose_dispatch(self.sides[a], t, a, data)
 
         if diagonal:
             gains = np.maximum(gains, 0.0)
@@ -389,19 +520,38 @@ class CartesianImpedance:
         else:
             self._bias_v[:] = (damping * np.einsum("aij,aj->ai", rows, ref_vel)).reshape(-1)
 
-        # Posture spring projected on the null space of each arm's Jacobian.
+        # Posture spring projected on the null space of each arm's chain Jacobian.
         null = self._null_vectors(jac)
-        model.wrap_prm[self._wrap_idx] = null.reshape(-1)
-        k_n = config.null_stiffness
-        posture = self._posture_bias
-        posture[:, 0] = k_n * (null * self.posture).sum(axis=1)
-        if posture[0, 1] != -k_n or posture[0, 2] != -config.null_damping:
-            posture[:, 1] = -k_n
-            posture[:, 2] = -config.null_damping
+        if self._posture_act is not None:
+            model.wrap_prm[self._wrap_idx] = np.concatenate([b.reshape(-1) for b in null])
+            k_n = config.null_stiffness
+            posture = self._posture_bias
+            posture[:, 0] = np.concatenate(
+                [
+                    k_n * (b * q0).sum(axis=1)
+                    for b, q0 in zip(null, self.posture, strict=True)
+                    if b.size
+                ]
+            )
+            if posture[0, 1] != -k_n or posture[0, 2] != -config.null_damping:
+                posture[:, 1] = -k_n
+                posture[:, 2] = -config.null_damping
+
+        for key, ids in self._springs.items():
+            spring = targets.get(key)
+            if spring is None:
+                model.actuator_biasprm[ids, :3] = 0.0
+            else:
+                self._spring_dispatch(key, spring, ids)
+        for key, ids in self._bases.items():
+            base = targets.get(key)
+            data.ctrl[ids] = 0.0 if base is None else self._base_dispatch(key, base)
 
         self.gains, self.damping, self.gears, self.null = gains, damping, rows, null
 
-    def _reference_velocity(self, data: mujoco.MjData, arm_targets: list[ArmTargets]) -> np.ndarray:
+    def _reference_velocity(
+        self, data: mujoco.MjData, arm_targets: list[PoseReference]
+    ) -> np.ndarray:
         """x_d' per arm in the target frame (module docstring), (n, 6); remembers the refs.
 
         Written on Python floats: for a handful of 3-vectors and quaternions an operator step,
@@ -478,22 +628,50 @@ class CartesianImpedance:
         )
         return y
 
+    def _write_spring(self, key: str, spring: SpringReference, ids: np.ndarray) -> None:
+        bias = self._model.actuator_biasprm
+        k = np.asarray(spring.stiffness, dtype=float)
+        bias[ids, 0] = k * np.asarray(spring.offset, dtype=float)
+        bias[ids, 1] = -k
+        bias[ids, 2] = -np.asarray(spring.damping, dtype=float)
+
+    def _base_velocity(self, key: str, base: BaseVelocityReference) -> np.ndarray:
+        return np.asarray(base.velocity, dtype=float)
+
+    # -- rows: what sessions record and datasets export ---------------------------------------
     def reference_names(self, side: str) -> tuple[str, ...]:
-        """Names of one arm's reference row: pose, then K (6x6, row-major)."""
+        """Names of one key's reference row: for an arm its pose, then K (6x6, row-major); for a
+        spring K, D and the offset (6 each); for a base its velocity (x, y, yaw)."""
+        if side in self._springs:
+            return tuple(f"{side}/{g}/{i}" for g in ("K", "D", "offset") for i in range(6))
+        if side in self._bases:
+            return tuple(f"{side}/velocity/{a}" for a in ("x", "y", "yaw"))
+        self.side_index(side)
         pose = [f"{side}/pos/{a}" for a in "xyz"] + [f"{side}/quat/{a}" for a in "wxyz"]
         return (*pose, *(f"{side}/K/{i}{j}" for i in range(6) for j in range(6)))
 
-    def reference_row(self, side: str, reference: ArmTargets) -> list[float]:
-        """One arm's reference as numbers (:meth:`reference_names`); K always full."""
+    def reference_row(self, side: str, reference: object) -> list[float]:
+        """One key's reference as numbers (:meth:`reference_names`); an arm's K always full."""
+        return self._row_dispatch(side, reference)
+
+    def _pose_row(self, side: str, reference: PoseReference) -> list[float]:
         k = reference.stiffness
         k = k if k.ndim == 2 else np.diag(k)
         return [*reference.pos, *reference.quat_wxyz, *k.reshape(-1)]
 
-    def reference_from_row(self, side: str, row: np.ndarray) -> ArmTargets:
-        """The inverse of :meth:`reference_row`: one arm's reference from its numbers (what a
+    def _spring_row(self, key: str, spring: SpringReference) -> list[float]:
+        return [*spring.stiffness, *spring.damping, *spring.offset]
+
+    def _base_row(self, key: str, base: BaseVelocityReference) -> list[float]:
+        return [*base.velocity]
+
+    def reference_from_row(
+        self, side: str, row: np.ndarray
+    ) -> PoseReference | SpringReference | BaseVelocityReference:
+        """The inverse of :meth:`reference_row`: one key's reference from its numbers (what a
         policy at the autonomy hook emits, e.g. one imitating a dataset's ``next.arm_targets``).
 
-        The quaternion is normalised (a regressed one is not unit; a zero one fails); K is
+        An arm's quaternion is normalised (a regressed one is not unit; a zero one fails); K is
         returned as its diagonal where every off-diagonal entry is zero (the fast path of
         :meth:`command`, and what :class:`~bimanual_gym.autonomy.IndependentDualArm` gives),
         else in full: :meth:`command` symmetrises it and clips negative eigenvalues, so any
@@ -503,46 +681,66 @@ class CartesianImpedance:
         size = len(self.reference_names(side))
         if row.shape != (size,) or not np.all(np.isfinite(row)):
             raise ValueError(f"{side}: a reference row is {size} finite numbers, got {row.shape}")
+        if side in self._springs:
+            first, second = side.split("~")
+            return SpringReference((first, second), row[:6].copy(), row[6:12].copy(), row[12:])
+        if side in self._bases:
+            return BaseVelocityReference(row.copy())
         quat = row[3:7].copy()
         norm = float(np.linalg.norm(quat))
         if not norm > 1e-9:
             raise ValueError(f"{side}: reference quaternion is zero")
         k = row[7:].reshape(6, 6)
         diagonal = not np.any(k[~np.eye(6, dtype=bool)])
-        return ArmTargets(
+        return PoseReference(
             pos=row[:3].copy(),
             quat_wxyz=quat / norm,
             stiffness=np.diag(k).copy() if diagonal else k.copy(),
         )
 
-    def _null_vectors(self, jac: np.ndarray) -> np.ndarray:
-        """Unit n per arm with J n = 0: the previous n projected on ker J (continuous in time).
+    def _null_vectors(self, jac: np.ndarray) -> list[np.ndarray]:
+        """Per arm, an orthonormal basis (k, n) of ker J, continuous in time: each previous
+        basis vector projected on ker J, less its components along the vectors kept before it
+        (Gram-Schmidt).
 
         ``(I - J^T (J J^T)^-1 J) v``; where that is shorter than 0.1 |v| (v fell almost into
-        the row space of J) the arm starts afresh from the joint axes. MuJoCo's small-matrix
-        routines, not numpy's: on 6x7 matrices a call's overhead is the cost.
+        the row space of J, or along the vectors already kept) the vector starts afresh from the
+        joint axes. MuJoCo's small-matrix routines, not numpy's: on 6x7 matrices a call's
+        overhead is the cost. A chain of six joints or fewer has no kernel (k = 0).
         """
-        null = np.empty_like(self.null)
-        arm_jac, jjt = self._arm_jac, self._jjt
+        out = []
+        jjt = self._jjt
         for a, dofs in enumerate(self._dofs):
+            previous = self.null[a]
+            basis = np.empty_like(previous)
+            if not basis.size:
+                out.append(basis)
+                continue
+            arm_jac = self._arm_jac[a]
             arm_jac[:] = jac[a][:, dofs]
             mujoco.mju_mulMatMatT(jjt, arm_jac, arm_jac)
             mujoco.mju_cholFactor(jjt, 1e-12)
-            n = null[a]
-            norm = self._project(n, self.null[a])
-            for axis in self._joint_axes if norm <= 0.1 else ():
-                norm = self._project(n, axis)
-                if norm > 0.1:
-                    break
-            n /= norm
-        return null
+            for i in range(basis.shape[0]):
+                n = basis[i]
+                norm = self._project(arm_jac, n, previous[i], basis[:i])
+                for axis in self._joint_axes[a] if norm <= 0.1 else ():
+                    norm = self._project(arm_jac, n, axis, basis[:i])
+                    if norm > 0.1:
+                        break
+                n /= norm
+            out.append(basis)
+        return out
 
-    def _project(self, n: np.ndarray, v: np.ndarray) -> float:
-        """``n = v - J^T (J J^T)^-1 J v`` for the arm in ``_arm_jac`` (J J^T factored in
-        ``_jjt``); returns |n|."""
+    def _project(
+        self, arm_jac: np.ndarray, n: np.ndarray, v: np.ndarray, kept: np.ndarray
+    ) -> float:
+        """``n = v - J^T (J J^T)^-1 J v`` (J J^T factored in ``_jjt``), less its components
+        along the unit rows of ``kept``; returns |n|."""
         jv, y = self._jv, self._y
-        mujoco.mju_mulMatVec(jv, self._arm_jac, v)
+        mujoco.mju_mulMatVec(jv, arm_jac, v)
         mujoco.mju_cholSolve(y, self._jjt, jv)
-        mujoco.mju_mulMatTVec(n, self._arm_jac, y)
+        mujoco.mju_mulMatTVec(n, arm_jac, y)
         mujoco.mju_sub(n, v, n)
+        for b in kept:
+            n -= mujoco.mju_dot(n, b) * b
         return math.sqrt(mujoco.mju_dot(n, n))

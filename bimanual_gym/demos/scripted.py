@@ -86,8 +86,8 @@ def run_episode(
     obs, _ = env.reset(seed=seed)
     u = env.unwrapped
     operator.reset(u)
-    sensor = u.task.robots.arm.touch_sensor
-    touch = [u.data.sensor(f"{side}/{sensor}").data for side in u.sides] if sensor else []
+    pads = [p.touch_sensor for p in u.robot_parts if p.name in u.sides and p.touch_sensor]
+    touch = [u.data.sensor(sensor).data for sensor in pads]
     steps, after_plan, forces = 0, 0, []
     info: dict = {}
     while True:

@@ -27,9 +27,9 @@ import mujoco
 import numpy as np
 
 from bimanual_gym.channels import ChannelLayout, vec3
+from bimanual_gym.control.impedance import ImpedanceArms
 from bimanual_gym.envs import workcell
 from bimanual_gym.envs.workcell import AREA_SIDE_M, PALMS_FACING, StepOutcome
-from bimanual_gym.robots.panda import PANDA
 
 AREA_SPACING_M = 0.5  # 000 §IV-B.1, "~0.5 m along the y axis"
 OBSTACLE_HEIGHT_M = 0.08  # 000 §IV-B.1
@@ -75,13 +75,14 @@ class BoxPickPlace:
     """Pick the box up in the right area, carry it over the obstacle, place it in the left one."""
 
     name = "BoxPickPlace"
-    arm = PANDA
-    mounts = workcell.MOUNTS
-    robots = workcell.PANDAS
     home_joint_positions = None  # solved by IK for the home hand poses
 
-    def __init__(self, config: BoxPickPlaceConfig | None = None) -> None:
+    def __init__(
+        self, config: BoxPickPlaceConfig | None = None, robots: ImpedanceArms | None = None
+    ) -> None:
         self.config = config or BoxPickPlaceConfig()
+        # The task is handed its robots (dm_control's way); by default 000's two Pandas.
+        self.robots = robots if robots is not None else workcell.PANDAS
         self.time_limit_s = self.config.time_limit_s
         z_rest = workcell.BOX_REST_Z
         self.box_rest_z = z_rest
@@ -129,7 +130,7 @@ class BoxPickPlace:
         workcell.add_contact_sensor(spec, "obstacle_table", "obstacle", "table")
 
     def bind(self, model: mujoco.MjModel) -> None:
-        self.watch = workcell.BoxWatch(model, self.arm, self.mounts)
+        self.watch = workcell.BoxWatch(model, self.robots.parts)
         self.box = self.watch.box
         joint = model.joint("obstacle").id
         adr = model.jnt_qposadr[joint]

@@ -38,9 +38,9 @@ import mujoco
 import numpy as np
 
 from bimanual_gym.channels import ChannelLayout, scalar
+from bimanual_gym.control.impedance import ImpedanceArms
 from bimanual_gym.envs import workcell
 from bimanual_gym.envs.workcell import StepOutcome
-from bimanual_gym.robots.panda import PANDA
 
 TARGET_ROTATION_RAD = math.radians(90.0)  # 000 §IV-B.2
 
@@ -80,13 +80,14 @@ class BoxRotate:
     """Pick the centred box up, turn it 90° about the grasp axis (world y), set it down."""
 
     name = "BoxRotate"
-    arm = PANDA
-    mounts = workcell.MOUNTS
-    robots = workcell.PANDAS
     home_joint_positions = None  # solved by IK for the home hand poses
 
-    def __init__(self, config: BoxRotateConfig | None = None) -> None:
+    def __init__(
+        self, config: BoxRotateConfig | None = None, robots: ImpedanceArms | None = None
+    ) -> None:
         self.config = config or BoxRotateConfig()
+        # The task is handed its robots (dm_control's way); by default 000's two Pandas.
+        self.robots = robots if robots is not None else workcell.PANDAS
         self.time_limit_s = self.config.time_limit_s
         self.box_rest_z = workcell.BOX_REST_Z
         self.start_pos = np.array([*self.config.box_center, workcell.BOX_REST_Z])
@@ -106,7 +107,7 @@ class BoxRotate:
         workcell.add_box_contact_sensors(spec)
 
     def bind(self, model: mujoco.MjModel) -> None:
-        self.watch = workcell.BoxWatch(model, self.arm, self.mounts)
+        self.watch = workcell.BoxWatch(model, self.robots.parts)
         self.box = self.watch.box
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:

@@ -34,9 +34,9 @@ import mujoco
 import numpy as np
 
 from bimanual_gym.channels import ChannelLayout, scalar, vec3
+from bimanual_gym.control.impedance import ImpedanceArms
 from bimanual_gym.envs import workcell
 from bimanual_gym.envs.workcell import AREA_SIDE_M, StepOutcome
-from bimanual_gym.robots.panda import PANDA
 
 TILT_MIN_RAD = math.radians(45.0)  # 000 §IV-B.3, "both tilt angles resulted greater than 45°"
 
@@ -76,13 +76,14 @@ class BoxTilt:
     """Pick the centred box up, tilt it > 45° both ways about world y, put it back."""
 
     name = "BoxTilt"
-    arm = PANDA
-    mounts = workcell.MOUNTS
-    robots = workcell.PANDAS
     home_joint_positions = None  # solved by IK for the home hand poses
 
-    def __init__(self, config: BoxTiltConfig | None = None) -> None:
+    def __init__(
+        self, config: BoxTiltConfig | None = None, robots: ImpedanceArms | None = None
+    ) -> None:
         self.config = config or BoxTiltConfig()
+        # The task is handed its robots (dm_control's way); by default 000's two Pandas.
+        self.robots = robots if robots is not None else workcell.PANDAS
         self.time_limit_s = self.config.time_limit_s
         self.box_rest_z = workcell.BOX_REST_Z
         self.start_pos = np.array([*self.config.box_center, workcell.BOX_REST_Z])
@@ -115,7 +116,7 @@ class BoxTilt:
         workcell.add_box_contact_sensors(spec)
 
     def bind(self, model: mujoco.MjModel) -> None:
-        self.watch = workcell.BoxWatch(model, self.arm, self.mounts)
+        self.watch = workcell.BoxWatch(model, self.robots.parts)
         self.box = self.watch.box
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:

@@ -7,7 +7,7 @@ Data flow of one step (docs/architecture.md):
         000 eq. 4-7; shared-autonomy wrappers add layers) → references per arm
       → controller.command (the task's robots pick it: Cartesian impedance, 000 eq. 8, on the
         Pandas; 003's kinematic PID on Baxter), then native MuJoCo every 1 kHz physics step
-      → mj_step x substeps → observation, reward terms, success, metrics
+      → mj_step x substeps (:func:`substep_counts`) → observation, reward terms, success, metrics
       → interface.feedback (what the operator's devices should render), shaped by the layers
         that render feedback (haptic assistance) → the observation's feedback channels
 """
@@ -22,13 +22,13 @@ import mujoco
 import numpy as np
 
 from bimanual_gym.autonomy import AutonomyLayer
-from bimanual_gym.channels import ChannelLayout, quat, scalar, values, vec3
-from bimanual_gym.control.impedance import ArmHandles
+from bimanual_gym.channels import ChannelLayout
+from bimanual_gym.control.references import Controller
 from bimanual_gym.envs.scene import build_scene
 from bimanual_gym.interface.operator_command import ArmCommand, Control
 from bimanual_gym.rendering import RenderQuality, make_renderer
 from bimanual_gym.robots.ik import solve_ik
-from bimanual_gym.robots.panda import ArmModel
+from bimanual_gym.robots.parts import PartKind, RobotPart
 
 HandPoses = dict[str, tuple[np.ndarray, np.ndarray]]
 
@@ -75,26 +75,11 @@ class Interface(Protocol):
         ...
 
 
-class Controller(Protocol):
-    """Drives the arms from references; built by the task's robots."""
-
-    arms: dict[str, ArmHandles]
-
-    def reset(self, data: mujoco.MjData) -> None:
-        """Hold the arms where ``data`` has them (kinematics are up to date)."""
-
-    def command(self, data: mujoco.MjData, references: dict[str, Any]) -> None: ...
-
-    def reference_names(self, side: str) -> tuple[str, ...]: ...
-
-    def reference_row(self, side: str, reference: Any) -> list[float]: ...
-
-
 class Robots(Protocol):
-    """The robots of a task: how they enter the scene and which controller drives them."""
+    """The robots of a task, as named parts: how they enter the scene and which controller
+    drives them (built from the parts)."""
 
-    arm: ArmModel  # per-arm names (before the side prefix)
-    sides: tuple[str, ...]
+    parts: tuple[RobotPart, ...]  # observation order: the parts' layouts, in this order
     floor_z: float  # [m], below the world frame: where the robots' stands end
 
     def new_spec(self) -> mujoco.MjSpec:
@@ -104,7 +89,9 @@ class Robots(Protocol):
     def build(self, spec: mujoco.MjSpec) -> None:
         """Attach the robots and their controller's actuators to the scene."""
 
-    def controller(self, model: mujoco.MjModel, config: Any) -> Controller: ...
+    def controller(self, model: mujoco.MjModel, config: Any, period_s: float) -> Controller:
+        """The controller of the parts, commanded every ``period_s`` (the operator period)."""
+        ...
 
 
 class Task(Protocol):
@@ -115,7 +102,8 @@ class Task(Protocol):
     time_limit_s: float
     observation_layout: ChannelLayout
     home_hand_poses: HandPoses
-    # Start joint positions per arm, or None: then solved by IK for ``home_hand_poses``.
+    # Start joint positions per part, or None: then every arm's are solved by IK for
+    # ``home_hand_poses`` (parts left out start at the model's qpos0).
     home_joint_positions: dict[str, np.ndarray] | None
 
     def build(self, spec: mujoco.MjSpec) -> None: ...
@@ -141,19 +129,38 @@ class TaskStep(Protocol):
     failure: str | None
 
 
-def arm_observation_layout(arm: ArmModel, side: str) -> ChannelLayout:
-    n = arm.n_joints
-    groups = [
-        values(f"{side}/q", n, unit="rad"),
-        values(f"{side}/qd", n, unit="rad/s"),
-        vec3(f"{side}/ee_pos", unit="m (world)"),
-        quat(f"{side}/ee_quat"),
-        vec3(f"{side}/ft_force", unit="N (flange frame)"),
-        vec3(f"{side}/ft_torque", unit="N m (flange frame)"),
-    ]
-    if arm.touch_sensor is not None:
-        groups.append(scalar(f"{side}/pad_normal_force", 0.0, unit="N"))
-    return ChannelLayout(groups)
+def substep_counts(period_s: float, timestep_s: float) -> tuple[int, ...]:
+    """Physics steps per operator step, one cycle of them (docs/architecture.md, "Rates").
+
+    The operator period T comes from the interface and need not be a whole number of physics
+    steps dt (001's Kinect at 30 Hz: 33.3 ms). Operator step k (from 0 at reset) then gets
+    ``round((k+1) T/dt) - round(k T/dt)`` substeps (round half up): 33, 33, 34 for 30 Hz at
+    1 ms, so after any step the physics time is within dt/2 of k T, the stream is not
+    resampled, and the pattern is a fixed function of k (deterministic). Returned: one cycle,
+    repeated from k = 0 (a single count where T is a whole number of steps).
+    """
+    ratio = period_s / timestep_s
+    if not (np.isfinite(ratio) and ratio >= 1.0 - 1e-9):
+        raise ValueError(
+            f"the operator period ({period_s} s) must be at least one physics step ({timestep_s} s)"
+        )
+    whole = round(ratio)
+    if np.isclose(ratio, whole, rtol=0.0, atol=1e-9):
+        return (int(whole),)
+    # The cycle: the smallest q with q T/dt within 1e-9 of a whole number (3 for 30 Hz).
+    for cycle in range(2, 1001):
+        if abs(cycle * ratio - round(cycle * ratio)) < 1e-6:
+            break
+    else:
+        raise ValueError(f"the operator period {period_s} s has no cycle of physics steps")
+    return tuple(
+        int(np.floor((k + 1) * ratio + 0.5) - np.floor(k * ratio + 0.5)) for k in range(cycle)
+    )
+
+
+def robot_observation_layout(parts: tuple[RobotPart, ...]) -> ChannelLayout:
+    """The robots' part of the observation: each part's layout, in the parts' order."""
+    return ChannelLayout(g for part in parts for g in part.observation_layout().groups)
 
 
 class TeleopEnv(gym.Env):
@@ -183,25 +190,24 @@ class TeleopEnv(gym.Env):
         robots = task.robots
         self.model = build_scene(robots, task.build, task.name)
         self.data = mujoco.MjData(self.model)
+        # Rates from one place: the operator period is the interface's; the physics steps per
+        # operator step follow from it (substep_counts: whole, or varying 33/33/34).
         self.dt = interface.sample_period_s
-        self.substeps = round(self.dt / self.model.opt.timestep)
-        if not np.isclose(self.substeps * self.model.opt.timestep, self.dt):
-            raise ValueError("the operator period must be a multiple of the physics timestep")
+        self._substep_cycle = substep_counts(self.dt, self.model.opt.timestep)
+        self.substeps = self._substep_cycle[0]  # of the last step (the next, before any)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         # The task's time limit truncates the episode here, not a registration default, so a
         # task config's ``time_limit_s`` holds (gym.make's max_episode_steps may cut it shorter).
         self.max_episode_steps = max(1, round(task.time_limit_s / self.dt))
         self._elapsed_steps = 0
         task.bind(self.model)
-        self.sides = robots.sides
-        arm = robots.arm
-        self.controller = robots.controller(self.model, controller)
-        self.arms = self.controller.arms  # ids per side
-        sensors = [arm.ft_force_sensor, arm.ft_torque_sensor]
-        if arm.touch_sensor is not None:
-            sensors.append(arm.touch_sensor)
-        self._sensor_slices = {
-            side: [self._sensor_slice(f"{side}/{name}") for name in sensors] for side in self.sides
+        self.robot_parts: tuple[RobotPart, ...] = tuple(robots.parts)
+        self.sides = tuple(p.name for p in self.robot_parts if p.kind is PartKind.ARM)
+        self.controller = robots.controller(self.model, controller, self.dt)
+        self.arms = self.controller.arms  # ids per arm part
+        self._part_qpos = {
+            p.name: self.model.jnt_qposadr[[self.model.joint(j).id for j in p.joints]]
+            for p in self.robot_parts
         }
         if task.home_joint_positions is None:
             self._home_q = self._solve_home()
@@ -209,12 +215,14 @@ class TeleopEnv(gym.Env):
             self._home_q = {
                 s: np.array(q, dtype=float) for s, q in task.home_joint_positions.items()
             }
+        unknown = [name for name in self._home_q if name not in self._part_qpos]
+        if unknown:
+            raise KeyError(f"home joint positions for {unknown}; parts: {tuple(self._part_qpos)}")
 
-        arm_layouts = [arm_observation_layout(arm, side) for side in self.sides]
         obs_layout = ChannelLayout(
             g
             for layout in (
-                *arm_layouts,
+                robot_observation_layout(self.robot_parts),
                 interface.state_layout,
                 interface.feedback_layout,
                 task.observation_layout,
@@ -250,14 +258,11 @@ class TeleopEnv(gym.Env):
         ]
 
     # -- construction helpers -------------------------------------------------------------
-    def _sensor_slice(self, name: str) -> slice:
-        sensor = self.model.sensor(name)
-        return slice(sensor.adr[0], sensor.adr[0] + sensor.dim[0])
-
     def _solve_home(self) -> dict[str, np.ndarray]:
         """Joint positions putting each end effector at the task's home hand pose."""
         scratch = mujoco.MjData(self.model)
         home = {}
+        postures = {p.name: p.posture for p in self.robot_parts}
         for side, ids in self.arms.items():
             pos, quat_wxyz = self.task.home_hand_poses[side]
             q, residual = solve_ik(
@@ -268,7 +273,7 @@ class TeleopEnv(gym.Env):
                 ids.dof_ids,
                 pos,
                 quat_wxyz,
-                np.asarray(self.task.robots.arm.posture),
+                np.asarray(postures[side]),
             )
             if residual > 1e-4:
                 raise RuntimeError(f"{side} home pose unreachable (IK residual {residual:.2e})")
@@ -290,8 +295,8 @@ class TeleopEnv(gym.Env):
         super().reset(seed=seed)
         model, data = self.model, self.data
         mujoco.mj_resetData(model, data)
-        for side, ids in self.arms.items():
-            data.qpos[ids.qpos_ids] = self._home_q[side]
+        for name, q in self._home_q.items():
+            data.qpos[self._part_qpos[name]] = q
         self.task.reset(model, data, self.np_random)
         mujoco.mj_kinematics(model, data)
         # Holding the start posture is an equilibrium of every controller (the Cartesian
@@ -316,6 +321,8 @@ class TeleopEnv(gym.Env):
         self._operator, self._targets = operator, targets
 
         unstable_before = sum(w.number for w in self._instability_warnings)
+        cycle = self._substep_cycle
+        self.substeps = cycle[self._elapsed_steps % len(cycle)]
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         # MuJoCo resets a diverging simulation itself and counts the event.
         diverged = sum(w.number for w in self._instability_warnings) > unstable_before
@@ -374,38 +381,53 @@ class TeleopEnv(gym.Env):
         return self._targets
 
     def _init_observation(self) -> None:
-        """Gather/scatter indices so one observation costs a handful of numpy calls."""
+        """Gather/scatter indices so one observation costs a handful of numpy calls: every
+        part's channels are copies of qpos, qvel, site positions, body orientations or sensor
+        data, gathered per source and scattered to their places in the layout."""
         model, layout = self.model, self.observation_layout
-        gathers: dict[str, list[np.ndarray]] = {
-            "q": [],
-            "qd": [],
-            "ee_pos": [],
-            "ee_quat": [],
-            "sensors": [],
-        }
-        for side, ctrl in self.arms.items():
-            if not np.allclose(model.site_quat[ctrl.site_id], (1.0, 0.0, 0.0, 0.0)):
-                raise ValueError(f"{side} end-effector site must be aligned with its body")
-            gathers["q"].append(layout.slice(f"{side}/q"))
-            gathers["qd"].append(layout.slice(f"{side}/qd"))
-            gathers["ee_pos"].append(layout.slice(f"{side}/ee_pos"))
-            gathers["ee_quat"].append(layout.slice(f"{side}/ee_quat"))
-            gathers["sensors"] += [  # the order of self._sensor_slices
-                layout.slice(f"{side}/ft_force"),
-                layout.slice(f"{side}/ft_torque"),
-            ]
-            if self.task.robots.arm.touch_sensor is not None:
-                gathers["sensors"].append(layout.slice(f"{side}/pad_normal_force"))
-        self._obs_qpos = np.concatenate([ids.qpos_ids for ids in self.arms.values()])
-        self._obs_qvel = np.concatenate([ids.dof_ids for ids in self.arms.values()])
-        self._obs_sites = np.array([ids.site_id for ids in self.arms.values()])
-        self._obs_bodies = model.site_bodyid[self._obs_sites]
-        self._obs_sensordata = np.concatenate(
-            [np.r_[sl] for side in self.sides for sl in self._sensor_slices[side]]
+        sources: dict[str, list[int]] = {k: [] for k in ("qpos", "qvel", "site", "body", "sensor")}
+        targets: dict[str, list[int]] = {k: [] for k in sources}
+
+        def put(source: str, ids, name: str) -> None:
+            sources[source] += [int(i) for i in np.atleast_1d(ids)]
+            targets[source] += list(np.r_[layout.slice(name)])
+
+        for part in self.robot_parts:
+            qpos, qvel = self._part_qpos[part.name], self._part_dofs(part)
+            s = part.name
+            if part.kind is PartKind.BASE:
+                put("qpos", qpos, f"{s}/pose")
+                put("qvel", qvel, f"{s}/velocity")
+                continue
+            put("qpos", qpos, f"{s}/q")
+            put("qvel", qvel, f"{s}/qd")
+            if part.kind is not PartKind.ARM:
+                continue
+            site = model.site(part.ee_site).id
+            if not np.allclose(model.site_quat[site], (1.0, 0.0, 0.0, 0.0)):
+                raise ValueError(f"{s} end-effector site must be aligned with its body")
+            sources["site"] += [site] * 3
+            targets["site"] += list(np.r_[layout.slice(f"{s}/ee_pos")])
+            sources["body"] += [int(model.site_bodyid[site])] * 4
+            targets["body"] += list(np.r_[layout.slice(f"{s}/ee_quat")])
+            names = ("ft_force", "ft_torque", "pad_normal_force")
+            for sensor, name in zip(
+                (part.ft_force_sensor, part.ft_torque_sensor, part.touch_sensor), names, strict=True
+            ):
+                if sensor is not None:
+                    adr, dim = model.sensor(sensor).adr[0], model.sensor(sensor).dim[0]
+                    put("sensor", np.arange(adr, adr + dim), f"{s}/{name}")
+        self._obs_qpos = np.array(sources["qpos"], dtype=int)
+        self._obs_qvel = np.array(sources["qvel"], dtype=int)
+        # Sites and bodies: one id per part, positions (3) and quaternions (4) raveled.
+        self._obs_sites = np.array(sources["site"][::3], dtype=int)
+        self._obs_bodies = np.array(sources["body"][::4], dtype=int)
+        self._obs_sensordata = np.array(sources["sensor"], dtype=int)
+        # Where the gathered values (grouped by source) go in the layout.
+        self._obs_robot_idx = np.array(
+            [i for key in ("qpos", "qvel", "site", "body", "sensor") for i in targets[key]],
+            dtype=int,
         )
-        # Where the gathered values (grouped by quantity) go in the per-arm layout.
-        order = ("q", "qd", "ee_pos", "ee_quat", "sensors")
-        self._obs_robot_idx = np.concatenate([np.r_[sl] for key in order for sl in gathers[key]])
         start = layout.size - (
             self.interface.state_layout.size
             + self.interface.feedback_layout.size
@@ -417,6 +439,9 @@ class TeleopEnv(gym.Env):
             start + n_state, start + n_state + self.interface.feedback_layout.size
         )
         self._obs_task = slice(layout.size - self.task.observation_layout.size, layout.size)
+
+    def _part_dofs(self, part: RobotPart) -> np.ndarray:
+        return self.model.jnt_dofadr[[self.model.joint(j).id for j in part.joints]]
 
     def _observe(self) -> np.ndarray:
         data = self.data

@@ -69,7 +69,8 @@ from bimanual_gym.envs.workcell import (
     outcome_terms,
 )
 from bimanual_gym.geometry import mat_to_quat, quat_to_mat
-from bimanual_gym.robots.baxter import BAXTER, baxter_spec
+from bimanual_gym.robots.baxter import BAXTER, baxter_parts, baxter_spec
+from bimanual_gym.robots.parts import RobotPart
 
 # --- the workcell ------------------------------------------------------------------------------
 BOARD_HALF_M = (0.15, 0.11)  # a 30 x 22 cm board (003 does not give its size)
@@ -124,21 +125,28 @@ def ink_pattern() -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class BaxterArms:
-    """Baxter with both arms under 003's kinematic PID: the ``Robots`` of the whiteboard tasks."""
+    """Baxter's arms ``sides`` (both, as 003 uses them; one alone, as 001 leads it) under 003's
+    kinematic PID: the ``Robots`` of the whiteboard tasks."""
 
     arm = BAXTER
     sides: tuple[str, ...] = ("left", "right")
     floor_z: float = FLOOR_Z_M
     servo_config: KinematicConfig = field(default_factory=KinematicConfig)
 
+    @property
+    def parts(self) -> tuple[RobotPart, ...]:
+        return baxter_parts(self.sides)
+
     def new_spec(self) -> mujoco.MjSpec:
         return baxter_spec()
 
     def build(self, spec: mujoco.MjSpec) -> None:
-        add_joint_servos(spec, self.sides, self.servo_config.servo)
+        add_joint_servos(spec, self.parts, self.servo_config.servo)
 
-    def controller(self, model: mujoco.MjModel, config: KinematicConfig | None) -> KinematicPid:
-        return KinematicPid(model, self.sides, config)
+    def controller(
+        self, model: mujoco.MjModel, config: KinematicConfig | None, period_s: float
+    ) -> KinematicPid:
+        return KinematicPid(model, self.parts, config, period_s)
 
 
 def add_tools(spec: mujoco.MjSpec, pattern_xy: np.ndarray) -> None:
@@ -282,10 +290,12 @@ class ToolReading:
 class Whiteboard:
     """003's whiteboard tasks on Baxter (module docstring); ``config.subtasks`` picks T1/T2."""
 
-    robots = BaxterArms()
-
-    def __init__(self, config: WhiteboardConfig | None = None) -> None:
+    def __init__(
+        self, config: WhiteboardConfig | None = None, robots: BaxterArms | None = None
+    ) -> None:
         self.config = config if config is not None else WhiteboardConfig()
+        # The task is handed its robots (dm_control's way); by default 003's Baxter.
+        self.robots = robots if robots is not None else BaxterArms()
         c = self.config
         self.subtasks = c.subtasks
         self.name = {("pose",): "WhiteboardPose", ("wipe",): "WhiteboardWipe"}.get(

@@ -24,15 +24,16 @@ from bimanual_gym.channels import ChannelLayout, quat, vec3
 from bimanual_gym.control.impedance import ImpedanceArms
 from bimanual_gym.envs.metrics import RunningStats
 from bimanual_gym.geometry import mat_to_quat
-from bimanual_gym.robots.panda import PANDA, ArmModel, ArmMount
+from bimanual_gym.robots.panda import PANDA
+from bimanual_gym.robots.parts import ArmMount, RobotPart
 
 ARM_SPACING_M = 0.6  # 000 §IV-A
 MOUNTS = (
-    ArmMount("left", (0.0, ARM_SPACING_M / 2, 0.0)),
-    ArmMount("right", (0.0, -ARM_SPACING_M / 2, 0.0)),
+    ArmMount("left", PANDA, (0.0, ARM_SPACING_M / 2, 0.0)),
+    ArmMount("right", PANDA, (0.0, -ARM_SPACING_M / 2, 0.0)),
 )
-# The two Pandas under Cartesian impedance: the robots of every box task.
-PANDAS = ImpedanceArms(PANDA, MOUNTS)
+# The two Pandas under Cartesian impedance: the robots every box task is handed by default.
+PANDAS = ImpedanceArms(MOUNTS)
 BOX_SIDE_M = 0.22  # 000 §IV-B.1
 BOX_MASS_KG = 1.0  # 000 §IV-B.1
 # Our choice: 000 does not give the box's distance from the base line. 0.38 m keeps both pads
@@ -233,7 +234,7 @@ class BoxReading:
     speed_m_s: float  # of the centre
     on_table: bool
     on_floor: bool
-    pad_forces_n: tuple[float, ...]  # pad normal forces, in mount order
+    pad_forces_n: tuple[float, ...]  # pad normal forces, in the arms' order
     gripped: bool  # every pad above CONTACT_FORCE_MIN_N
     pad_distance_m: float  # sum over pads of the distance to the middle of its box face
 
@@ -253,16 +254,17 @@ class BoxWatch:
     Needs the scene of :func:`add_table_and_box` and :func:`add_box_contact_sensors`.
     """
 
-    def __init__(self, model: mujoco.MjModel, arm: ArmModel, mounts: tuple[ArmMount, ...]) -> None:
+    def __init__(self, model: mujoco.MjModel, arms: tuple[RobotPart, ...]) -> None:
         self.box = bind_box(model)
-        self.sides = tuple(m.side for m in mounts)
+        self.sides = tuple(p.name for p in arms)
         self._table, self._floor = (contact_sensor_adr(model, n) for n in BOX_CONTACT_SENSORS)
-        self._touch = tuple(
-            int(model.sensor(f"{m.prefix}{arm.touch_sensor}").adr[0]) for m in mounts
-        )
-        self._pad_site = tuple(model.site(f"{m.prefix}{arm.ee_site}").id for m in mounts)
+        missing = [p.name for p in arms if p.touch_sensor is None]
+        if missing:
+            raise ValueError(f"the box tasks read pad touch sensors; arms without one: {missing}")
+        self._touch = tuple(int(model.sensor(p.touch_sensor).adr[0]) for p in arms)
+        self._pad_site = tuple(model.site(p.ee_site).id for p in arms)
         # The left pad grasps the box's +y face, the right pad its -y face.
-        self._grasp_sign = tuple(1.0 if m.side == "left" else -1.0 for m in mounts)
+        self._grasp_sign = tuple(1.0 if p.name == "left" else -1.0 for p in arms)
 
     def read(self, data: mujoco.MjData) -> BoxReading:
         x, y, z = data.xpos[self.box.body].tolist()

@@ -28,7 +28,6 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from bimanual_gym.autonomy import DirectDeviceMapping
 from bimanual_gym.channels import ChannelLayout, scalar, values, vec3
 from bimanual_gym.interface.haptic_devices import (
     BAXTER_HELD_JOINT,
@@ -44,6 +43,7 @@ from bimanual_gym.interface.haptic_devices import (
     falcon_layout,
     omni_layout,
 )
+from bimanual_gym.interface.haptic_mapping import DirectDeviceMapping
 from bimanual_gym.interface.operator_command import ArmCommand, Control, check_controls
 from bimanual_gym.robots.ik import solve_ik
 

@@ -3,14 +3,14 @@
 The file already names every arm element ``left/...`` / ``right/...``, so a scene starts from it
 (:func:`baxter_spec`) instead of attaching it under a prefix; :data:`BAXTER` lists the per-arm
 names (before the side prefix) the rest of the package needs, as
-:data:`~bimanual_gym.robots.panda.PANDA` does.
+:data:`~bimanual_gym.robots.panda.PANDA` does; :func:`baxter_parts` gives the arms as robot parts.
 """
 
 from __future__ import annotations
 
 import mujoco
 
-from bimanual_gym.robots.panda import ASSETS, ArmModel
+from bimanual_gym.robots.parts import ASSETS, ArmModel, RobotPart
 
 BAXTER_JOINTS = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
 # Rethink's baxter_interface Limb.move_to_neutral: "the center of their joint ranges".
@@ -29,6 +29,11 @@ BAXTER = ArmModel(
     pad_geom=None,
     posture=BAXTER_NEUTRAL_Q_RAD,
 )
+
+
+def baxter_parts(sides: tuple[str, ...] = ("left", "right")) -> tuple[RobotPart, ...]:
+    """Baxter's arms ``sides`` (one alone, as 001 leads it, or both) as robot parts."""
+    return tuple(BAXTER.part(side) for side in sides)
 
 
 def baxter_spec() -> mujoco.MjSpec:

@@ -39,7 +39,7 @@ import numpy as np
 
 from bimanual_gym.autonomy import stiffness_matrix
 from bimanual_gym.channels import ChannelLayout, scalar
-from bimanual_gym.control.impedance import ArmTargets
+from bimanual_gym.control.references import PoseReference
 from bimanual_gym.geometry import (
     adjoint,
     quat_mul,
@@ -110,15 +110,15 @@ class SynergisticLayer:
         self.switches = 0
         self._l_o_vec = np.zeros(3)
         self._last_left_gesture = Gesture.REST
-        self._last_out: dict[str, ArmTargets] | None = None
+        self._last_out: dict[str, PoseReference] | None = None
         self._transfer: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._transfer_t = np.inf
         self._right_gesture = Gesture.REST
 
     # -- the layer --------------------------------------------------------------------------------
     def __call__(
-        self, operator: dict[str, OperatorState], targets: dict[str, ArmTargets]
-    ) -> dict[str, ArmTargets]:
+        self, operator: dict[str, OperatorState], targets: dict[str, PoseReference]
+    ) -> dict[str, PoseReference]:
         left, right = operator["left"], operator["right"]
         self._right_gesture = right.gesture
         spread_onset = left.gesture == Gesture.SPREAD and self._last_left_gesture != Gesture.SPREAD
@@ -140,7 +140,7 @@ class SynergisticLayer:
         self._last_out = out
         return out
 
-    def _switch(self, targets: dict[str, ArmTargets]) -> None:
+    def _switch(self, targets: dict[str, PoseReference]) -> None:
         self.switches += 1
         if self.mode == INDEPENDENT:
             # eq. 10 at t_s: the hands coincide with the desired end-effector frames until now.
@@ -151,7 +151,7 @@ class SynergisticLayer:
         else:
             self.mode = INDEPENDENT
 
-    def _synergistic(self, right: OperatorState) -> dict[str, ArmTargets]:
+    def _synergistic(self, right: OperatorState) -> dict[str, PoseReference]:
         R_v = quat_to_mat(right.hand_quat_wxyz)
         p_v = right.hand_pos + self._l_o_vec  # eq. 9-10
         z_v = R_v[:, 2]
@@ -159,12 +159,12 @@ class SynergisticLayer:
         K_v = np.diag([k_lin] * 3 + [k_rot] * 3)  # eq. 7, at Ψ_v
         offset = np.array([0.0, 0.0, self.l_o])
         return {
-            "right": ArmTargets(  # eq. 11-12, 15
+            "right": PoseReference(  # eq. 11-12, 15
                 pos=p_v - self.l_o * z_v,
                 quat_wxyz=right.hand_quat_wxyz,
                 stiffness=virtual_frame_stiffness(K_v, np.eye(3), -offset),
             ),
-            "left": ArmTargets(  # eq. 11-12, 16
+            "left": PoseReference(  # eq. 11-12, 16
                 pos=p_v + self.l_o * z_v,
                 quat_wxyz=quat_mul(right.hand_quat_wxyz, Q_X_PI),
                 stiffness=virtual_frame_stiffness(K_v, R_X_PI, offset),
@@ -172,7 +172,7 @@ class SynergisticLayer:
         }
 
     # -- bumpless transfer at switches -------------------------------------------------------------
-    def _start_transfer(self, new: dict[str, ArmTargets]) -> None:
+    def _start_transfer(self, new: dict[str, PoseReference]) -> None:
         self._transfer_t = 0.0
         last = self._last_out or new
         self._transfer = {
@@ -184,7 +184,7 @@ class SynergisticLayer:
             for side in new
         }
 
-    def _apply_transfer(self, out: dict[str, ArmTargets]) -> dict[str, ArmTargets]:
+    def _apply_transfer(self, out: dict[str, PoseReference]) -> dict[str, PoseReference]:
         if self._transfer_t >= self.config.transfer_s:
             return out
         remaining = 1.0 - min_jerk(self._transfer_t / self.config.transfer_s)[0]
@@ -192,7 +192,7 @@ class SynergisticLayer:
         blended = {}
         for side, target in out.items():
             d_pos, d_rot, d_k = self._transfer[side]
-            blended[side] = ArmTargets(
+            blended[side] = PoseReference(
                 pos=target.pos + remaining * d_pos,
                 quat_wxyz=quat_mul(rotvec_to_quat(remaining * d_rot), target.quat_wxyz),
                 stiffness=stiffness_matrix(target) + remaining * d_k,
