@@ -168,8 +168,8 @@ class KinematicPid:
         self,
         model: mujoco.MjModel,
         parts: Sequence[RobotPart],
-        config: KinematicConfig | None = None,
-        period_s: float = 0.02,
+        config: KinematicConfig | None,
+        period_s: float,
     ) -> None:
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f"period_s must be > 0, got {period_s!r}")

@@ -134,7 +134,7 @@ def substep_counts(period_s: float, timestep_s: float) -> tuple[int, ...]:
 
     The operator period T comes from the interface and need not be a whole number of physics
     steps dt (001's Kinect at 30 Hz: 33.3 ms). Operator step k (from 0 at reset) then gets
-    ``round((k+1) T/dt) - round(k T/dt)`` substeps (round half up): 33, 33, 34 for 30 Hz at
+    ``round((k+1) T/dt) - round(k T/dt)`` substeps (round half up): 33, 34, 33 for 30 Hz at
     1 ms, so after any step the physics time is within dt/2 of k T, the stream is not
     resampled, and the pattern is a fixed function of k (deterministic). Returned: one cycle,
     repeated from k = 0 (a single count where T is a whole number of steps).
@@ -191,7 +191,7 @@ class TeleopEnv(gym.Env):
         self.model = build_scene(robots, task.build, task.name)
         self.data = mujoco.MjData(self.model)
         # Rates from one place: the operator period is the interface's; the physics steps per
-        # operator step follow from it (substep_counts: whole, or varying 33/33/34).
+        # operator step follow from it (substep_counts: whole, or varying 33/34/33).
         self.dt = interface.sample_period_s
         self._substep_cycle = substep_counts(self.dt, self.model.opt.timestep)
         self.substeps = self._substep_cycle[0]  # of the last step (the next, before any)

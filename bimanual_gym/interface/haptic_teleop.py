@@ -22,6 +22,7 @@ immediately and kept still"), so pressing it again continues from where the arm 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -90,11 +91,14 @@ class HapticDevices:
     """Falcon (left arm, task space) + Omni (right arm, joint space): 003 §IV-C."""
 
     sides = ("left", "right")
-    sample_period_s = HAPTIC_SAMPLE_PERIOD_S
 
     def __init__(self, falcon: FalconConfig | None = None, omni: OmniConfig | None = None) -> None:
         self.falcon = FalconInterface(falcon)
         self.omni = OmniInterface(omni)
+        # The operator period: the devices' sample period (FalconConfig, the Omni's rate agrees).
+        self.sample_period_s = self.falcon.config.sample_period_s
+        if not math.isclose(self.sample_period_s * self.omni.config.sample_rate_hz, 1.0):
+            raise ValueError("FalconConfig.sample_period_s and OmniConfig.sample_rate_hz disagree")
         self.layout = falcon_layout() + omni_layout()
         self.action_names = self.layout.names
         self.state_layout = haptic_state_layout()

@@ -67,7 +67,9 @@ from bimanual_gym.trajectory import min_jerk
 
 SEGMENTS = ("upper_arm", "forearm", "hand")
 EMG_CHANNELS = 8  # one Myo armband
-# Myo IMU rate, 50 Hz: the operator channels arrive at the sensor rate (docs/architecture.md).
+# Myo IMU rate, 50 Hz: the operator channels arrive at the sensor rate (docs/architecture.md);
+# the default of MyoConfig.sample_period_s, the one place the interface (and so the env, its
+# physics substeps and its controllers) reads the operator period from.
 MYO_SAMPLE_PERIOD_S = 0.02
 # Nominal user without calibration: each upper-arm pod's envelope at maximal co-contraction is
 # 0.0625 of full scale, so a_max = 8 x 0.0625 = 0.5 (eq. 2): the middle of the a_max of real Myo
@@ -159,12 +161,19 @@ class ArmCalibration:
 @dataclass(frozen=True)
 class MyoConfig:
     """Everything the interface model knows about the user; ``engage``: the bumpless engage of
-    the module docstring (False: the decoded pose is the operator's from the first sample)."""
+    the module docstring (False: the decoded pose is the operator's from the first sample).
+    ``sample_period_s``: the period the channels arrive at [s] (the Myo's 50 Hz; another rate
+    for a resampled or different stream), which is the env's operator step."""
 
     anthropometry: Anthropometry = field(default_factory=Anthropometry)
     left: ArmCalibration = field(default_factory=ArmCalibration)
     right: ArmCalibration = field(default_factory=ArmCalibration)
     engage: bool = True
+    sample_period_s: float = MYO_SAMPLE_PERIOD_S
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.sample_period_s) and self.sample_period_s > 0.0):
+            raise ValueError(f"MyoConfig.sample_period_s must be > 0, got {self.sample_period_s}")
 
     def arm(self, side: str) -> ArmCalibration:
         if side not in SIDES:
@@ -199,10 +208,10 @@ class MyoArmbands:
     """Operator channels of three Myo armbands per arm → :class:`OperatorState` per arm."""
 
     sides = SIDES
-    sample_period_s = MYO_SAMPLE_PERIOD_S
 
     def __init__(self, config: MyoConfig | None = None) -> None:
         self.config = config or MyoConfig()
+        self.sample_period_s = self.config.sample_period_s
         self.layout = myo_layout()
         self.action_names = self.layout.names
         # Per side: the three IMU quaternions (contiguous), then upper-arm and forearm EMG.
