@@ -29,7 +29,7 @@ from bimanual_gym.control.references import PoseReference
 from bimanual_gym.interface.stiffness import StiffnessRange
 
 if TYPE_CHECKING:
-    from bimanual_gym.interface.operator_state import OperatorState
+    from bimanual_gym.interface.myo_state import MyoArmState
 
 
 class AutonomyLayer(Protocol):
@@ -72,7 +72,7 @@ class IndependentDualArm:
         pass
 
     def __call__(
-        self, operator: Mapping[str, OperatorState], targets: Mapping[str, PoseReference]
+        self, operator: Mapping[str, MyoArmState], targets: Mapping[str, PoseReference]
     ) -> dict[str, PoseReference]:
         parts = self.correspondence
         if parts is not None and any(side not in parts for side in operator):

@@ -12,7 +12,7 @@ import pytest
 
 import bimanual_gym
 from bimanual_gym.demos import run_scripted
-from bimanual_gym.envs import workcell
+from bimanual_gym.envs import box_workcell
 from bimanual_gym.envs.box_rotate import BoxRotateConfig
 from bimanual_gym.geometry import axis_angle_to_quat, quat_mul, quat_to_mat
 from bimanual_gym.interface.arm_kinematics import arm_segments_from_hand, hand_pose
@@ -21,7 +21,7 @@ from bimanual_gym.policies.plans import PLANNERS
 
 ROTATE, TILT = "bimanual_gym/BoxRotate-v0", "bimanual_gym/BoxTilt-v0"
 Y_AXIS = np.array([0.0, 1.0, 0.0])
-ON_TABLE_Z = workcell.BOX_REST_Z - 1e-4  # a tenth of a millimetre into the table: in contact
+ON_TABLE_Z = box_workcell.BOX_REST_Z - 1e-4  # a tenth of a millimetre into the table: in contact
 
 
 def test_both_tasks_are_registered():
@@ -35,21 +35,21 @@ def test_rotation_about_y_recovers_the_angle_of_a_world_y_turn():
         start = rng.normal(size=4)
         start /= np.linalg.norm(start)
         turned = quat_mul(axis_angle_to_quat(Y_AXIS, angle), start)
-        assert workcell.rotation_about_y_rad(turned, start) == pytest.approx(angle, abs=1e-12)
+        assert box_workcell.rotation_about_y_rad(turned, start) == pytest.approx(angle, abs=1e-12)
         # q and -q are the same orientation.
-        assert workcell.rotation_about_y_rad(-turned, start) == pytest.approx(angle, abs=1e-12)
+        assert box_workcell.rotation_about_y_rad(-turned, start) == pytest.approx(angle, abs=1e-12)
 
 
 def test_positive_rotation_about_y_turns_the_far_face_down():
     turned = axis_angle_to_quat(Y_AXIS, 0.3)
-    assert workcell.rotation_about_y_rad(turned, np.array([1.0, 0.0, 0.0, 0.0])) > 0.0
+    assert box_workcell.rotation_about_y_rad(turned, np.array([1.0, 0.0, 0.0, 0.0])) > 0.0
     assert quat_to_mat(turned)[2, 0] < 0.0  # the box's +x axis points below the horizon
 
 
 def test_rotation_about_y_ignores_turns_about_other_axes():
     start = np.array([1.0, 0.0, 0.0, 0.0])
     yaw = axis_angle_to_quat(np.array([0.0, 0.0, 1.0]), 0.4)
-    assert workcell.rotation_about_y_rad(yaw, start) == pytest.approx(0.0, abs=1e-12)
+    assert box_workcell.rotation_about_y_rad(yaw, start) == pytest.approx(0.0, abs=1e-12)
 
 
 # -- hand-made states ------------------------------------------------------------------------
@@ -73,14 +73,14 @@ def _put_box(env, angle_rad: float, z: float, dx: float = 0.0, gripped: bool = F
     return task.evaluate(env.model, data)
 
 
-LIFTED_Z = workcell.BOX_REST_Z + 0.15
+LIFTED_Z = box_workcell.BOX_REST_Z + 0.15
 
 
 def _lowest_edge_on_table_z(angle_rad: float) -> float:
     """Centre height of the cube turned about y with its lowest edge just touching the table."""
-    half = workcell.BOX_SIDE_M / 2
+    half = box_workcell.BOX_SIDE_M / 2
     a = abs(angle_rad) % (math.pi / 2)
-    return workcell.TABLE_TOP_Z + half * (math.cos(a) + math.sin(a)) - 1e-4
+    return box_workcell.TABLE_TOP_Z + half * (math.cos(a) + math.sin(a)) - 1e-4
 
 
 @pytest.mark.parametrize("angle_deg", [90.0, -90.0, 85.0])
@@ -127,7 +127,7 @@ def test_rotate_box_falling_out_of_the_pads_is_dropped():
 
 def test_rotate_box_on_the_floor_is_dropped():
     env = _env(ROTATE)
-    floor_z = env.model.geom("floor").pos[2] + workcell.BOX_SIDE_M / 2 - 1e-4
+    floor_z = env.model.geom("floor").pos[2] + box_workcell.BOX_SIDE_M / 2 - 1e-4
     outcome = _put_box(env, 0.0, floor_z, dx=0.8)
     assert outcome.failure == "dropped"
 
@@ -168,7 +168,7 @@ def test_tilt_one_direction_only_is_not_a_success():
 def test_tilt_placed_outside_the_start_area_is_dropped():
     env = _env(TILT)
     _tilt_through(env, [0.0, 50.0, -50.0, 0.0])
-    outcome = _put_box(env, 0.0, ON_TABLE_Z, dx=workcell.AREA_SIDE_M / 2 + 0.02)
+    outcome = _put_box(env, 0.0, ON_TABLE_Z, dx=box_workcell.AREA_SIDE_M / 2 + 0.02)
     assert outcome.failure == "dropped" and not outcome.success
 
 
@@ -208,11 +208,11 @@ def test_config_validation():
 
 
 # -- shared pieces ----------------------------------------------------------------------------
-def _reading(gripped: bool, forces: tuple[float, float], **kw) -> workcell.BoxReading:
+def _reading(gripped: bool, forces: tuple[float, float], **kw) -> box_workcell.BoxReading:
     base = dict(
         x=0.0,
         y=0.0,
-        z=workcell.BOX_REST_Z,
+        z=box_workcell.BOX_REST_Z,
         height_m=0.0,
         tilt_rad=0.0,
         upright_tilt_rad=0.0,
@@ -223,11 +223,11 @@ def _reading(gripped: bool, forces: tuple[float, float], **kw) -> workcell.BoxRe
         gripped=gripped,
         pad_distance_m=0.0,
     )
-    return workcell.BoxReading(**{**base, **kw})
+    return box_workcell.BoxReading(**{**base, **kw})
 
 
 def test_grip_record_counts_only_while_both_pads_hold():
-    record = workcell.GripRecord(("left", "right"))
+    record = box_workcell.GripRecord(("left", "right"))
     record.update(0.02, _reading(False, (0.0, 3.0)))
     record.update(0.04, _reading(True, (10.0, 12.0)))
     record.update(0.06, _reading(True, (14.0, 12.0)))

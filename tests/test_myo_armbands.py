@@ -406,14 +406,14 @@ def test_a_held_emg_channel_keeps_its_own_last_value():
 
 def test_state_vector_is_the_operator_state_row_of_each_arm():
     """The row cached at decode and the one built from a given state agree, in layout order."""
-    from bimanual_gym.interface.operator_state import operator_state_row
+    from bimanual_gym.interface.myo_state import myo_state_row
 
     myo = MyoArmbands()
     action = myo.action_for({s: (SHOULDER[s] + [0.4, 0.0, -0.2], IDENTITY) for s in SIDES})
     action[myo.layout.slice("left/upper_arm_emg")] = 0.3
     action[myo.layout.slice("right/forearm_emg")] = 0.9
     states, _ = myo.decode(action)
-    expected = [v for s in SIDES for v in operator_state_row(states[s])]
+    expected = [v for s in SIDES for v in myo_state_row(states[s])]
     assert myo.state_vector(states).tolist() == expected
     assert myo.state_vector(dict(states)).tolist() == expected  # not the decoded object
     assert len(expected) == myo.state_layout.size

@@ -12,7 +12,7 @@ from bimanual_gym.channels import ChannelLayout, scalar
 from bimanual_gym.envs.box_pick_place import PALMS_FACING
 from bimanual_gym.geometry import adjoint, quat_mul, quat_to_mat, rotvec_to_quat, skew
 from bimanual_gym.interface.gestures import Gesture
-from bimanual_gym.interface.operator_state import OperatorState
+from bimanual_gym.interface.myo_state import MyoArmState
 from bimanual_gym.wrappers import AutonomyWrapper, SynergisticSingleArm
 from bimanual_gym.wrappers.synergistic import (
     SYNERGISTIC,
@@ -34,10 +34,10 @@ def _operator(
     s_a=0.4,
 ):
     return {
-        "left": OperatorState(
+        "left": MyoArmState(
             HOME["left"] if left_pos is None else left_pos, PALMS_FACING["left"], s_a, left_gesture
         ),
-        "right": OperatorState(
+        "right": MyoArmState(
             HOME["right"] if right_pos is None else right_pos,
             PALMS_FACING["right"] if right_quat is None else right_quat,
             s_a,

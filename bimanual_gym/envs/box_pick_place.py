@@ -28,8 +28,10 @@ import numpy as np
 
 from bimanual_gym.channels import ChannelLayout, vec3
 from bimanual_gym.control.impedance import ImpedanceArms
-from bimanual_gym.envs import workcell
-from bimanual_gym.envs.workcell import AREA_SIDE_M, PALMS_FACING, StepOutcome
+from bimanual_gym.envs import box_workcell
+from bimanual_gym.envs.box_workcell import AREA_SIDE_M, PALMS_FACING
+from bimanual_gym.envs.contact_sensors import add_contact_sensor, contact_sensor_adr
+from bimanual_gym.envs.task_outcome import StepOutcome, outcome_terms
 
 AREA_SPACING_M = 0.5  # 000 §IV-B.1, "~0.5 m along the y axis"
 OBSTACLE_HEIGHT_M = 0.08  # 000 §IV-B.1
@@ -50,14 +52,14 @@ __all__ = [
 class BoxPickPlaceConfig:
     """Layout of the task (000 §IV-B.1) and the start randomisation."""
 
-    start_area_center: tuple[float, float] = (workcell.WORK_X_M, -AREA_SPACING_M / 2)
-    goal_area_center: tuple[float, float] = (workcell.WORK_X_M, AREA_SPACING_M / 2)
+    start_area_center: tuple[float, float] = (box_workcell.WORK_X_M, -AREA_SPACING_M / 2)
+    goal_area_center: tuple[float, float] = (box_workcell.WORK_X_M, AREA_SPACING_M / 2)
     box_start_noise_m: float = 0.01  # uniform in ± this, per horizontal axis
     box_start_yaw_noise_rad: float = 0.05
     time_limit_s: float = 30.0
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.box_start_noise_m <= (AREA_SIDE_M - workcell.BOX_SIDE_M) / 2:
+        if not 0.0 <= self.box_start_noise_m <= (AREA_SIDE_M - box_workcell.BOX_SIDE_M) / 2:
             raise ValueError("box_start_noise_m must keep the box inside its start area")
 
 
@@ -68,7 +70,7 @@ class _Episode:
     success: bool = False
     dropped: bool = False
     obstacle_hit: bool = False
-    grip: workcell.GripRecord = field(default_factory=lambda: workcell.GripRecord(()))
+    grip: box_workcell.GripRecord = field(default_factory=lambda: box_workcell.GripRecord(()))
 
 
 class BoxPickPlace:
@@ -82,9 +84,9 @@ class BoxPickPlace:
     ) -> None:
         self.config = config or BoxPickPlaceConfig()
         # The task is handed its robots (dm_control's way); by default 000's two Pandas.
-        self.robots = robots if robots is not None else workcell.PANDAS
+        self.robots = robots if robots is not None else box_workcell.PANDAS
         self.time_limit_s = self.config.time_limit_s
-        z_rest = workcell.BOX_REST_Z
+        z_rest = box_workcell.BOX_REST_Z
         self.box_rest_z = z_rest
         self.start_pos = np.array([*self.config.start_area_center, z_rest])
         self.goal_pos = np.array([*self.config.goal_area_center, z_rest])
@@ -92,25 +94,25 @@ class BoxPickPlace:
             [
                 (self.start_pos[0] + self.goal_pos[0]) / 2,
                 (self.start_pos[1] + self.goal_pos[1]) / 2,
-                workcell.TABLE_TOP_Z + OBSTACLE_HEIGHT_M / 2,
+                box_workcell.TABLE_TOP_Z + OBSTACLE_HEIGHT_M / 2,
             ]
         )
-        self.home_hand_poses = workcell.home_hand_poses()
-        self.observation_layout = workcell.box_observation_layout() + ChannelLayout(
+        self.home_hand_poses = box_workcell.home_hand_poses()
+        self.observation_layout = box_workcell.box_observation_layout() + ChannelLayout(
             [vec3("obstacle/pos", unit="m (world)"), vec3("goal/pos", unit="m (world)")]
         )
         self._episode = _Episode()
 
     # -- scene ------------------------------------------------------------------------------
     def build(self, spec: mujoco.MjSpec) -> None:
-        workcell.add_table_and_box(spec, self.start_pos)
+        box_workcell.add_table_and_box(spec, self.start_pos)
         world = spec.worldbody
         for name, (x, y) in (("start_area", self.start_pos[:2]), ("goal_area", self.goal_pos[:2])):
             world.add_geom(
                 name=name,
                 type=mujoco.mjtGeom.mjGEOM_BOX,
                 size=[AREA_SIDE_M / 2, AREA_SIDE_M / 2, 0.0005],
-                pos=[x, y, workcell.TABLE_TOP_Z + 0.0005],
+                pos=[x, y, box_workcell.TABLE_TOP_Z + 0.0005],
                 contype=0,
                 conaffinity=0,
                 rgba=[0.2, 0.6, 0.3, 1.0] if name == "goal_area" else [0.6, 0.3, 0.2, 1.0],
@@ -125,32 +127,32 @@ class BoxPickPlace:
             rgba=[0.75, 0.15, 0.15, 1.0],
         )
         # Native contact sensors ("found": number of contacts) for drop and obstacle checks.
-        workcell.add_box_contact_sensors(spec)
-        workcell.add_contact_sensor(spec, "obstacle_any", "obstacle", None)
-        workcell.add_contact_sensor(spec, "obstacle_table", "obstacle", "table")
+        box_workcell.add_box_contact_sensors(spec)
+        add_contact_sensor(spec, "obstacle_any", "obstacle", None)
+        add_contact_sensor(spec, "obstacle_table", "obstacle", "table")
 
     def bind(self, model: mujoco.MjModel) -> None:
-        self.watch = workcell.BoxWatch(model, self.robots.parts)
+        self.watch = box_workcell.BoxWatch(model, self.robots.parts)
         self.box = self.watch.box
         joint = model.joint("obstacle").id
         adr = model.jnt_qposadr[joint]
         self._obstacle_qpos = slice(adr, adr + 7)
-        self._obstacle_any = workcell.contact_sensor_adr(model, "obstacle_any")
-        self._obstacle_table = workcell.contact_sensor_adr(model, "obstacle_table")
+        self._obstacle_any = contact_sensor_adr(model, "obstacle_any")
+        self._obstacle_table = contact_sensor_adr(model, "obstacle_table")
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config
-        workcell.place_box(
+        box_workcell.place_box(
             data, self.box, self.start_pos, rng, cfg.box_start_noise_m, cfg.box_start_yaw_noise_rad
         )
         data.qpos[self._obstacle_qpos] = [*self.obstacle_start, 1.0, 0.0, 0.0, 0.0]
-        self._episode = _Episode(grip=workcell.GripRecord(self.watch.sides))
+        self._episode = _Episode(grip=box_workcell.GripRecord(self.watch.sides))
 
     # -- per step -----------------------------------------------------------------------------
     def observe(self, data: mujoco.MjData) -> np.ndarray:
         return np.concatenate(
             (
-                workcell.observe_box(data, self.box),
+                box_workcell.observe_box(data, self.box),
                 data.qpos[self._obstacle_qpos][:3],
                 self.goal_pos,
             )
@@ -168,14 +170,14 @@ class BoxPickPlace:
         in_goal = abs(box.x - gx) <= half_area and abs(box.y - gy) <= half_area
 
         if not ep.done:
-            ep.lifted |= box.height_m > workcell.LIFT_MIN_M
+            ep.lifted |= box.height_m > box_workcell.LIFT_MIN_M
             ox, oy = data.qpos[self._obstacle_qpos][:2].tolist()
             obstacle_moved = (
                 math.hypot(ox - self.obstacle_start[0], oy - self.obstacle_start[1]) > 0.01
             )
             ep.obstacle_hit |= bool(obstacle_contact) or obstacle_moved
             on_ground = box.on_table or box.on_floor
-            ep.dropped |= box.upright_tilt_rad > workcell.TIPPED_RAD or (
+            ep.dropped |= box.upright_tilt_rad > box_workcell.TIPPED_RAD or (
                 ep.lifted and on_ground and not in_goal
             )
             ep.grip.update(float(data.time), box)
@@ -185,9 +187,9 @@ class BoxPickPlace:
 
         failure = "dropped" if ep.dropped else "obstacle_hit" if ep.obstacle_hit else None
         terms = {
-            **workcell.handling_terms(box),
+            **box_workcell.handling_terms(box),
             "place": -math.hypot(box.x - gx, box.y - gy),
-            **workcell.outcome_terms(ep.success, failure),
+            **outcome_terms(ep.success, failure),
         }
         return StepOutcome(terms, ep.success, failure)
 

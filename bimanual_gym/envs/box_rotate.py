@@ -12,10 +12,10 @@ end-effector centres is parallel to world y; the rotation is measured about worl
 
 Our reading, where 000 is silent:
 
-* Start: the box centred between the arms, its centre at (``workcell.WORK_X_M``, 0) on the
+* Start: the box centred between the arms, its centre at (``box_workcell.WORK_X_M``, 0) on the
   table, with BoxPickPlace's seeded noise (± 1 cm per horizontal axis, ± 0.05 rad yaw).
 * Rotation θ: the signed twist about world y of the box's rotation since the start
-  (:func:`workcell.rotation_about_y_rad`); either direction counts, so |θ| is judged.
+  (:func:`box_workcell.rotation_about_y_rad`); either direction counts, so |θ| is judged.
 * "completed the asked rotation": |θ| within 90° ± 15°. "position it back on the table": the
   box, after having been lifted (centre 2 cm above resting), rests on the table (BoxPickPlace's
   resting test: height within 1 cm, any face down within 10°, slower than 5 cm/s) with
@@ -39,8 +39,8 @@ import numpy as np
 
 from bimanual_gym.channels import ChannelLayout, scalar
 from bimanual_gym.control.impedance import ImpedanceArms
-from bimanual_gym.envs import workcell
-from bimanual_gym.envs.workcell import StepOutcome
+from bimanual_gym.envs import box_workcell
+from bimanual_gym.envs.task_outcome import StepOutcome, outcome_terms
 
 TARGET_ROTATION_RAD = math.radians(90.0)  # 000 §IV-B.2
 
@@ -49,7 +49,7 @@ TARGET_ROTATION_RAD = math.radians(90.0)  # 000 §IV-B.2
 class BoxRotateConfig:
     """Layout of the task (000 §IV-B.2), the success band and the start randomisation."""
 
-    box_center: tuple[float, float] = (workcell.WORK_X_M, 0.0)  # "centered" between the Pandas
+    box_center: tuple[float, float] = (box_workcell.WORK_X_M, 0.0)  # "centered" between the Pandas
     rotation_tolerance_rad: float = math.radians(15.0)  # our choice
     box_start_noise_m: float = 0.01  # uniform in ± this, per horizontal axis
     box_start_yaw_noise_rad: float = 0.05
@@ -58,7 +58,11 @@ class BoxRotateConfig:
     def __post_init__(self) -> None:
         if not 0.0 < self.rotation_tolerance_rad < TARGET_ROTATION_RAD / 2:
             raise ValueError("rotation_tolerance_rad must lie in (0, 45°)")
-        if not 0.0 <= self.box_start_noise_m <= (workcell.AREA_SIDE_M - workcell.BOX_SIDE_M) / 2:
+        if (
+            not 0.0
+            <= self.box_start_noise_m
+            <= (box_workcell.AREA_SIDE_M - box_workcell.BOX_SIDE_M) / 2
+        ):
             raise ValueError("box_start_noise_m must keep the box within a 0.26 m area")
         if self.box_start_yaw_noise_rad < 0.0:
             raise ValueError("box_start_yaw_noise_rad must be >= 0")
@@ -73,7 +77,7 @@ class _Episode:
     table_touch: bool = False
     rotation_rad: float = 0.0
     max_rotation_rad: float = 0.0  # of |θ|
-    grip: workcell.GripRecord = field(default_factory=lambda: workcell.GripRecord(()))
+    grip: box_workcell.GripRecord = field(default_factory=lambda: box_workcell.GripRecord(()))
 
 
 class BoxRotate:
@@ -87,12 +91,12 @@ class BoxRotate:
     ) -> None:
         self.config = config or BoxRotateConfig()
         # The task is handed its robots (dm_control's way); by default 000's two Pandas.
-        self.robots = robots if robots is not None else workcell.PANDAS
+        self.robots = robots if robots is not None else box_workcell.PANDAS
         self.time_limit_s = self.config.time_limit_s
-        self.box_rest_z = workcell.BOX_REST_Z
-        self.start_pos = np.array([*self.config.box_center, workcell.BOX_REST_Z])
-        self.home_hand_poses = workcell.home_hand_poses()
-        self.observation_layout = workcell.box_observation_layout() + ChannelLayout(
+        self.box_rest_z = box_workcell.BOX_REST_Z
+        self.start_pos = np.array([*self.config.box_center, box_workcell.BOX_REST_Z])
+        self.home_hand_poses = box_workcell.home_hand_poses()
+        self.observation_layout = box_workcell.box_observation_layout() + ChannelLayout(
             [
                 scalar("box/rotation_y", -math.pi, math.pi, unit="rad, about world y since start"),
                 scalar("task/lifted", 0.0, 1.0, unit="1 once the box was lifted"),
@@ -103,31 +107,31 @@ class BoxRotate:
 
     # -- scene ------------------------------------------------------------------------------
     def build(self, spec: mujoco.MjSpec) -> None:
-        workcell.add_table_and_box(spec, self.start_pos)
-        workcell.add_box_contact_sensors(spec)
+        box_workcell.add_table_and_box(spec, self.start_pos)
+        box_workcell.add_box_contact_sensors(spec)
 
     def bind(self, model: mujoco.MjModel) -> None:
-        self.watch = workcell.BoxWatch(model, self.robots.parts)
+        self.watch = box_workcell.BoxWatch(model, self.robots.parts)
         self.box = self.watch.box
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config
-        workcell.place_box(
+        box_workcell.place_box(
             data, self.box, self.start_pos, rng, cfg.box_start_noise_m, cfg.box_start_yaw_noise_rad
         )
         self._start_quat = data.qpos[self.box.qpos][3:].copy()
-        self._episode = _Episode(grip=workcell.GripRecord(self.watch.sides))
+        self._episode = _Episode(grip=box_workcell.GripRecord(self.watch.sides))
 
     # -- per step -----------------------------------------------------------------------------
     def rotation_rad(self, data: mujoco.MjData) -> float:
         """θ: the box's signed rotation about world y since the start [rad]."""
-        return workcell.rotation_about_y_rad(data.xquat[self.box.body], self._start_quat)
+        return box_workcell.rotation_about_y_rad(data.xquat[self.box.body], self._start_quat)
 
     def observe(self, data: mujoco.MjData) -> np.ndarray:
         ep = self._episode
         return np.concatenate(
             (
-                workcell.observe_box(data, self.box),
+                box_workcell.observe_box(data, self.box),
                 (self.rotation_rad(data), float(ep.lifted)),
             )
         )
@@ -144,7 +148,7 @@ class BoxRotate:
         if not ep.done:
             ep.rotation_rad = theta
             ep.max_rotation_rad = max(ep.max_rotation_rad, abs(theta))
-            ep.lifted |= box.height_m > workcell.LIFT_MIN_M
+            ep.lifted |= box.height_m > box_workcell.LIFT_MIN_M
             wrong_contact = ep.lifted and box.on_table and not rotated
             ep.table_touch |= wrong_contact and box.gripped
             ep.dropped |= box.on_floor or (wrong_contact and not box.gripped)
@@ -155,10 +159,10 @@ class BoxRotate:
 
         failure = "dropped" if ep.dropped else "table_touch" if ep.table_touch else None
         terms = {
-            **workcell.handling_terms(box),
+            **box_workcell.handling_terms(box),
             # Progress towards the asked rotation: 0 at 0° (and 180°), 1 at ±90°.
             "rotation": max(0.0, 1.0 - off_target / TARGET_ROTATION_RAD),
-            **workcell.outcome_terms(ep.success, failure),
+            **outcome_terms(ep.success, failure),
         }
         return StepOutcome(terms, ep.success, failure)
 

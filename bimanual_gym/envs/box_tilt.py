@@ -9,11 +9,11 @@ resulted greater than 45°."
 
 Our reading, where 000 is silent:
 
-* Start: as BoxRotate, the box centred between the arms at (``workcell.WORK_X_M``, 0) with
+* Start: as BoxRotate, the box centred between the arms at (``box_workcell.WORK_X_M``, 0) with
   BoxPickPlace's seeded noise. A 0.26 m square (BoxPickPlace's area size) is drawn around the
   nominal start: the "initial position" the box goes back to.
 * Tilt angle φ: the signed twist about world y of the box's rotation since the start
-  (:func:`workcell.rotation_about_y_rad`). Counter-clockwise = positive about +y, as seen from
+  (:func:`box_workcell.rotation_about_y_rad`). Counter-clockwise = positive about +y, as seen from
   +y (the left arm's side): the box's far (+x) face turns down; clockwise = negative. Both
   maxima must exceed 45°, in either order; tilts count only once the box has been lifted.
 * "place it back in the initial position": after both tilts, the box rests on the table
@@ -35,8 +35,9 @@ import numpy as np
 
 from bimanual_gym.channels import ChannelLayout, scalar, vec3
 from bimanual_gym.control.impedance import ImpedanceArms
-from bimanual_gym.envs import workcell
-from bimanual_gym.envs.workcell import AREA_SIDE_M, StepOutcome
+from bimanual_gym.envs import box_workcell
+from bimanual_gym.envs.box_workcell import AREA_SIDE_M
+from bimanual_gym.envs.task_outcome import StepOutcome, outcome_terms
 
 TILT_MIN_RAD = math.radians(45.0)  # 000 §IV-B.3, "both tilt angles resulted greater than 45°"
 
@@ -45,13 +46,13 @@ TILT_MIN_RAD = math.radians(45.0)  # 000 §IV-B.3, "both tilt angles resulted gr
 class BoxTiltConfig:
     """Layout of the task (000 §IV-B.3) and the start randomisation."""
 
-    box_center: tuple[float, float] = (workcell.WORK_X_M, 0.0)  # "centered" between the Pandas
+    box_center: tuple[float, float] = (box_workcell.WORK_X_M, 0.0)  # "centered" between the Pandas
     box_start_noise_m: float = 0.01  # uniform in ± this, per horizontal axis
     box_start_yaw_noise_rad: float = 0.05
     time_limit_s: float = 30.0
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.box_start_noise_m <= (AREA_SIDE_M - workcell.BOX_SIDE_M) / 2:
+        if not 0.0 <= self.box_start_noise_m <= (AREA_SIDE_M - box_workcell.BOX_SIDE_M) / 2:
             raise ValueError("box_start_noise_m must keep the box inside its start area")
         if self.box_start_yaw_noise_rad < 0.0:
             raise ValueError("box_start_yaw_noise_rad must be >= 0")
@@ -65,7 +66,7 @@ class _Episode:
     dropped: bool = False
     max_ccw_rad: float = 0.0  # largest positive tilt about +y
     max_cw_rad: float = 0.0  # largest negative tilt, as a positive number
-    grip: workcell.GripRecord = field(default_factory=lambda: workcell.GripRecord(()))
+    grip: box_workcell.GripRecord = field(default_factory=lambda: box_workcell.GripRecord(()))
 
     @property
     def both_tilts(self) -> bool:
@@ -83,13 +84,13 @@ class BoxTilt:
     ) -> None:
         self.config = config or BoxTiltConfig()
         # The task is handed its robots (dm_control's way); by default 000's two Pandas.
-        self.robots = robots if robots is not None else workcell.PANDAS
+        self.robots = robots if robots is not None else box_workcell.PANDAS
         self.time_limit_s = self.config.time_limit_s
-        self.box_rest_z = workcell.BOX_REST_Z
-        self.start_pos = np.array([*self.config.box_center, workcell.BOX_REST_Z])
+        self.box_rest_z = box_workcell.BOX_REST_Z
+        self.start_pos = np.array([*self.config.box_center, box_workcell.BOX_REST_Z])
         self.goal_pos = self.start_pos.copy()  # "place it back in the initial position"
-        self.home_hand_poses = workcell.home_hand_poses()
-        self.observation_layout = workcell.box_observation_layout() + ChannelLayout(
+        self.home_hand_poses = box_workcell.home_hand_poses()
+        self.observation_layout = box_workcell.box_observation_layout() + ChannelLayout(
             [
                 scalar("box/tilt_y", -math.pi, math.pi, unit="rad, about world y since start"),
                 scalar("task/max_tilt_ccw", 0.0, math.pi, unit="rad, largest positive tilt"),
@@ -103,40 +104,40 @@ class BoxTilt:
 
     # -- scene ------------------------------------------------------------------------------
     def build(self, spec: mujoco.MjSpec) -> None:
-        workcell.add_table_and_box(spec, self.start_pos)
+        box_workcell.add_table_and_box(spec, self.start_pos)
         spec.worldbody.add_geom(
             name="start_area",
             type=mujoco.mjtGeom.mjGEOM_BOX,
             size=[AREA_SIDE_M / 2, AREA_SIDE_M / 2, 0.0005],
-            pos=[*self.start_pos[:2], workcell.TABLE_TOP_Z + 0.0005],
+            pos=[*self.start_pos[:2], box_workcell.TABLE_TOP_Z + 0.0005],
             contype=0,
             conaffinity=0,
             rgba=[0.2, 0.6, 0.3, 1.0],
         )
-        workcell.add_box_contact_sensors(spec)
+        box_workcell.add_box_contact_sensors(spec)
 
     def bind(self, model: mujoco.MjModel) -> None:
-        self.watch = workcell.BoxWatch(model, self.robots.parts)
+        self.watch = box_workcell.BoxWatch(model, self.robots.parts)
         self.box = self.watch.box
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config
-        workcell.place_box(
+        box_workcell.place_box(
             data, self.box, self.start_pos, rng, cfg.box_start_noise_m, cfg.box_start_yaw_noise_rad
         )
         self._start_quat = data.qpos[self.box.qpos][3:].copy()
-        self._episode = _Episode(grip=workcell.GripRecord(self.watch.sides))
+        self._episode = _Episode(grip=box_workcell.GripRecord(self.watch.sides))
 
     # -- per step -----------------------------------------------------------------------------
     def tilt_rad(self, data: mujoco.MjData) -> float:
         """φ: the box's signed tilt about world y since the start [rad], ccw positive."""
-        return workcell.rotation_about_y_rad(data.xquat[self.box.body], self._start_quat)
+        return box_workcell.rotation_about_y_rad(data.xquat[self.box.body], self._start_quat)
 
     def observe(self, data: mujoco.MjData) -> np.ndarray:
         ep = self._episode
         return np.concatenate(
             (
-                workcell.observe_box(data, self.box),
+                box_workcell.observe_box(data, self.box),
                 (self.tilt_rad(data), ep.max_ccw_rad, ep.max_cw_rad, float(ep.lifted)),
                 self.goal_pos,
             )
@@ -153,14 +154,18 @@ class BoxTilt:
         in_area = abs(box.x - gx) <= half_area and abs(box.y - gy) <= half_area
 
         if not ep.done:
-            ep.lifted |= box.height_m > workcell.LIFT_MIN_M
+            ep.lifted |= box.height_m > box_workcell.LIFT_MIN_M
             if ep.lifted:  # tilting the box on the table is no tilt
                 ep.max_ccw_rad = max(ep.max_ccw_rad, phi)
                 ep.max_cw_rad = max(ep.max_cw_rad, -phi)
             fell = (
                 ep.lifted
                 and box.on_table
-                and (not ep.both_tilts or not in_area or box.upright_tilt_rad > workcell.TIPPED_RAD)
+                and (
+                    not ep.both_tilts
+                    or not in_area
+                    or box.upright_tilt_rad > box_workcell.TIPPED_RAD
+                )
             )
             ep.dropped |= box.on_floor or fell
             ep.grip.update(float(data.time), box)
@@ -170,12 +175,12 @@ class BoxTilt:
 
         failure = "dropped" if ep.dropped else None
         terms = {
-            **workcell.handling_terms(box),
+            **box_workcell.handling_terms(box),
             # Progress: half for each direction, full once beyond 45°.
             "tilt": 0.5 * min(1.0, ep.max_ccw_rad / TILT_MIN_RAD)
             + 0.5 * min(1.0, ep.max_cw_rad / TILT_MIN_RAD),
             "place": -math.hypot(box.x - gx, box.y - gy),
-            **workcell.outcome_terms(ep.success, failure),
+            **outcome_terms(ep.success, failure),
         }
         return StepOutcome(terms, ep.success, failure)
 

@@ -62,12 +62,8 @@ import numpy as np
 from bimanual_gym.channels import ChannelLayout, quat, scalar, vec3
 from bimanual_gym.control.kinematic import KinematicConfig, KinematicPid, add_joint_servos
 from bimanual_gym.envs import surface_metrics as sm
-from bimanual_gym.envs.workcell import (
-    StepOutcome,
-    add_contact_sensor,
-    contact_sensor_adr,
-    outcome_terms,
-)
+from bimanual_gym.envs.contact_sensors import add_contact_sensor, contact_sensor_adr
+from bimanual_gym.envs.task_outcome import StepOutcome, outcome_terms
 from bimanual_gym.geometry import mat_to_quat, quat_to_mat
 from bimanual_gym.robots.baxter import BAXTER, baxter_parts, baxter_spec
 from bimanual_gym.robots.parts import RobotPart

@@ -52,12 +52,12 @@ from bimanual_gym.interface.arm_kinematics import (
     hand_pose_floats,
 )
 from bimanual_gym.interface.gestures import Gesture, GestureCalibration, GestureRelay
-from bimanual_gym.interface.operator_command import ArmCommand, Control, check_controls
-from bimanual_gym.interface.operator_state import (
-    OperatorState,
-    operator_state_layout,
-    operator_state_row,
+from bimanual_gym.interface.myo_state import (
+    MyoArmState,
+    myo_state_layout,
+    myo_state_row,
 )
+from bimanual_gym.interface.operator_command import ArmCommand, Control, check_controls
 from bimanual_gym.interface.stiffness import (
     calibrate_a_max,
     calibrate_rest_floor,
@@ -205,7 +205,7 @@ def myo_layout() -> ChannelLayout:
 
 
 class MyoArmbands:
-    """Operator channels of three Myo armbands per arm → :class:`OperatorState` per arm."""
+    """Operator channels of three Myo armbands per arm → :class:`MyoArmState` per arm."""
 
     sides = SIDES
 
@@ -242,7 +242,7 @@ class MyoArmbands:
         self._shoulder_xyz = {side: pos.tolist() for side, pos in self._shoulders.items()}
         self._held: list[float] = [0.0] * self.layout.size
         self.state_layout = ChannelLayout(
-            g for side in SIDES for g in operator_state_layout(side).groups
+            g for side in SIDES for g in myo_state_layout(side).groups
         )
         self.feedback_layout = ChannelLayout([])  # armbands render nothing
         self.reset()
@@ -251,7 +251,7 @@ class MyoArmbands:
         """Independent dual-arm tele-impedance (000 eq. 4-7)."""
         return IndependentDualArm()
 
-    def state_vector(self, state: Mapping[str, OperatorState] | None) -> np.ndarray:
+    def state_vector(self, state: Mapping[str, MyoArmState] | None) -> np.ndarray:
         """The decoded state as ``state_layout`` numbers; before the first step, a relaxed
         operator at the home hand poses."""
         if state is None:
@@ -265,7 +265,7 @@ class MyoArmbands:
             )
         if state is self._decoded[0]:  # the states of the last decode: their row is at hand
             return np.array(self._decoded[1])
-        return np.array([v for side in SIDES for v in operator_state_row(state[side])])
+        return np.array([v for side in SIDES for v in myo_state_row(state[side])])
 
     def feedback(self, env: object) -> np.ndarray:
         return np.zeros(0)
@@ -483,7 +483,7 @@ class MyoArmbands:
         """Per side: is the engage blend (module docstring) in progress?"""
         return {side: self._engage[side] is not None for side in SIDES}
 
-    def decode(self, action: np.ndarray) -> tuple[dict[str, OperatorState], tuple[str, ...]]:
+    def decode(self, action: np.ndarray) -> tuple[dict[str, MyoArmState], tuple[str, ...]]:
         """One operator sample → (state per arm, names of the channels that were dropouts)."""
         values, faults = self._sanitized_floats(action)
         if self._uncalibrated:
@@ -509,12 +509,12 @@ class MyoArmbands:
             gesture = self._relays[side].update(
                 forearm[gestures.extend_channel], forearm[gestures.close_channel], forearm
             )
-            states[side] = OperatorState(
+            states[side] = MyoArmState(
                 hand_pos=np.array(pos),
                 hand_quat_wxyz=np.array(quat_wxyz),
                 stiffness_index=s_a,
                 gesture=gesture,
             )
-            row += (*pos, *quat_wxyz, s_a, float(gesture))  # operator_state_row's order
+            row += (*pos, *quat_wxyz, s_a, float(gesture))  # myo_state_row's order
         self._decoded = (states, row)
         return states, faults

@@ -11,9 +11,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from bimanual_gym.envs import workcell
+from bimanual_gym.envs import box_workcell as workcell
 from bimanual_gym.envs.box_pick_place import BoxPickPlace
-from bimanual_gym.envs.workcell import PALMS_FACING
+from bimanual_gym.envs.box_workcell import PALMS_FACING
 from bimanual_gym.geometry import axis_angle_to_quat, quat_mul, rot_y
 from bimanual_gym.policies.human_model import OperatorParams
 from bimanual_gym.policies.scripted_operator import HandKey, Keyframe, Plan

@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from bimanual_gym.envs import workcell
+from bimanual_gym.envs import box_workcell as workcell
 from bimanual_gym.envs.box_pick_place import PALMS_FACING
 from bimanual_gym.geometry import quat_mul, rotvec_to_quat
 from bimanual_gym.interface.gestures import Gesture

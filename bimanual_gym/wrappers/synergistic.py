@@ -49,7 +49,7 @@ from bimanual_gym.geometry import (
     rotvec_to_quat,
 )
 from bimanual_gym.interface.gestures import Gesture
-from bimanual_gym.interface.operator_state import OperatorState
+from bimanual_gym.interface.myo_state import MyoArmState
 from bimanual_gym.interface.stiffness import StiffnessRange
 from bimanual_gym.trajectory import min_jerk
 from bimanual_gym.wrappers.autonomy_wrapper import AutonomyWrapper
@@ -117,7 +117,7 @@ class SynergisticLayer:
 
     # -- the layer --------------------------------------------------------------------------------
     def __call__(
-        self, operator: dict[str, OperatorState], targets: dict[str, PoseReference]
+        self, operator: dict[str, MyoArmState], targets: dict[str, PoseReference]
     ) -> dict[str, PoseReference]:
         left, right = operator["left"], operator["right"]
         self._right_gesture = right.gesture
@@ -151,7 +151,7 @@ class SynergisticLayer:
         else:
             self.mode = INDEPENDENT
 
-    def _synergistic(self, right: OperatorState) -> dict[str, PoseReference]:
+    def _synergistic(self, right: MyoArmState) -> dict[str, PoseReference]:
         R_v = quat_to_mat(right.hand_quat_wxyz)
         p_v = right.hand_pos + self._l_o_vec  # eq. 9-10
         z_v = R_v[:, 2]

@@ -1,4 +1,5 @@
-"""The bimanual workcell of 000 §IV-A, and what the three box tasks of §IV-B share.
+"""The bimanual workcell of 000 §IV-A (two Pandas, table, box), and what the three box tasks of
+§IV-B share (the tasks of other papers build their own workcells).
 
 Two Pandas "posed with the base frames equally oriented and aligned on the y axis at a distance
 of 0.6 m"; the world frame Ψ0 midway between the bases, equally oriented (x forward, away from
@@ -22,6 +23,7 @@ import numpy as np
 
 from bimanual_gym.channels import ChannelLayout, quat, vec3
 from bimanual_gym.control.impedance import ImpedanceArms
+from bimanual_gym.envs.contact_sensors import add_contact_sensor, contact_sensor_adr
 from bimanual_gym.envs.metrics import RunningStats
 from bimanual_gym.geometry import mat_to_quat
 from bimanual_gym.robots.panda import PANDA
@@ -133,38 +135,10 @@ def home_hand_poses() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     }
 
 
-@dataclass
-class StepOutcome:
-    """What a task's ``evaluate`` returns (the env's ``TaskStep``)."""
-
-    reward_terms: dict[str, float]
-    success: bool
-    failure: str | None
-
-
-def add_contact_sensor(spec: mujoco.MjSpec, name: str, geom: str, other: str | None) -> None:
-    """A native contact sensor ``contact/<name>`` counting contacts of ``geom`` with ``other``
-    (any geom when None): MuJoCo's "found" data, no reduction, one slot."""
-    spec.add_sensor(
-        name=f"contact/{name}",
-        type=mujoco.mjtSensor.mjSENS_CONTACT,
-        objtype=mujoco.mjtObj.mjOBJ_GEOM,
-        objname=geom,
-        reftype=mujoco.mjtObj.mjOBJ_GEOM if other else mujoco.mjtObj.mjOBJ_UNKNOWN,
-        refname=other or "",
-        intprm=[1, 0, 1],  # data="found", no reduction, num=1
-    )
-
-
 def add_box_contact_sensors(spec: mujoco.MjSpec) -> None:
     """The box's contacts with the table and the floor (``BOX_CONTACT_SENSORS``)."""
     for name, other in zip(BOX_CONTACT_SENSORS, ("table", "floor"), strict=True):
         add_contact_sensor(spec, name, "box", other)
-
-
-def contact_sensor_adr(model: mujoco.MjModel, name: str) -> int:
-    """Address in ``sensordata`` of the contact sensor ``contact/<name>``."""
-    return int(model.sensor(f"contact/{name}").adr[0])
 
 
 def place_box(
@@ -300,17 +274,6 @@ def handling_terms(reading: BoxReading) -> dict[str, float]:
         "reach": 0.1 * -reading.pad_distance_m,
         "grasp": 0.1 * float(reading.gripped),
         "lift": 0.5 * min(1.0, max(0.0, reading.height_m / 0.15)),
-    }
-
-
-OUTCOME_REWARD = 10.0  # the episode's end: + on success, - on any failure
-
-
-def outcome_terms(success: bool, failure: str | None) -> dict[str, float]:
-    """The reward terms of an episode's end, the same for every box task."""
-    return {
-        "success": OUTCOME_REWARD if success else 0.0,
-        "failure": -OUTCOME_REWARD if failure is not None else 0.0,
     }
 
 

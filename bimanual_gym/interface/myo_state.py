@@ -1,4 +1,6 @@
-"""What an interface model decodes from the operator's channels, per arm."""
+"""What the armband interface (000) decodes from the operator's channels, per arm: the hand pose
+of eq. 1, the stiffness index of eq. 2 and the gesture of §II-C (the haptic interface of 003
+decodes its own commands, :mod:`bimanual_gym.interface.haptic_devices`)."""
 
 from __future__ import annotations
 
@@ -11,8 +13,8 @@ from bimanual_gym.interface.gestures import Gesture
 
 
 @dataclass(frozen=True)
-class OperatorState:
-    """One arm of the operator at one sample, in the world frame Ψ0.
+class MyoArmState:
+    """One arm of the armband operator at one sample, in the world frame Ψ0.
 
     ``hand_pos`` [m] and ``hand_quat_wxyz`` are the hand frame of 000 eq. 1 (x along the
     fingers, z out of the palm); ``stiffness_index`` is s_a of 000 eq. 2, in [0, 1];
@@ -25,8 +27,8 @@ class OperatorState:
     gesture: Gesture
 
 
-def operator_state_layout(side: str) -> ChannelLayout:
-    """One arm's :class:`OperatorState` as observation channels (``operator/<side>/...``)."""
+def myo_state_layout(side: str) -> ChannelLayout:
+    """One arm's :class:`MyoArmState` as observation channels (``operator/<side>/...``)."""
     return ChannelLayout(
         [
             vec3(f"operator/{side}/hand_pos", unit="m (world)"),
@@ -37,8 +39,8 @@ def operator_state_layout(side: str) -> ChannelLayout:
     )
 
 
-def operator_state_row(state: OperatorState) -> list[float]:
-    """``state`` as the numbers of :func:`operator_state_layout`."""
+def myo_state_row(state: MyoArmState) -> list[float]:
+    """``state`` as the numbers of :func:`myo_state_layout`."""
     return [
         *state.hand_pos.tolist(),
         *state.hand_quat_wxyz.tolist(),
