@@ -245,3 +245,29 @@ def test_part_validation_names_what_is_wrong():
     parts = (RobotPart("arm", PartKind.ARM, ("j",), ee_site="ee", carried_by="torso"),)
     with pytest.raises(KeyError, match="parts: \\('arm',\\)"):
         chain_joints(parts, parts[0])
+
+
+def test_one_baxter_arm_alone_is_an_ordinary_case():
+    """001 leads one Baxter arm: the robots are that arm's part only; its controller takes a
+    joint or a pose reference for it and nothing for the other arm."""
+    from bimanual_gym.control.kinematic import RIGHT_JOINT_GAINS, KinematicConfig
+    from bimanual_gym.envs.scene import build_scene
+    from bimanual_gym.envs.teleop_env import robot_observation_layout
+    from bimanual_gym.envs.whiteboard import BaxterArms
+
+    robots = BaxterArms(sides=("right",))
+    model = build_scene(robots, lambda spec: None, "one_arm")
+    assert not any(model.actuator(i).name.startswith("left/") for i in range(model.nu))
+    ctrl = robots.controller(model, KinematicConfig(), 1.0 / 30.0)
+    assert ctrl.accepts() == {"right": (PoseReference, JointReference)}
+    names = robot_observation_layout(robots.parts).names
+    assert names[0] == "right/q/0" and not any(n.startswith("left/") for n in names)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    ctrl.reset(data)
+    q = data.qpos[ctrl.arms["right"].qpos_ids].copy()
+    ctrl.command(data, {"right": JointReference(q + 0.01)})
+    servo = [model.actuator(f"{j}_servo").id for j in robots.parts[0].joints]
+    np.testing.assert_allclose(data.ctrl[servo], np.array(RIGHT_JOINT_GAINS.kp) * 0.01)
+    with pytest.raises(KeyError, match="left"):
+        ctrl.command(data, {"right": JointReference(q), "left": JointReference(q)})

@@ -285,8 +285,9 @@ class CartesianImpedance:
     :meth:`command` is called once per operator step: it writes the target frames, the gains
     and the posture projections; MuJoCo then applies eq. 8 at every physics step until the
     next call. Per-arm results (``gains``, ``damping``, ``gears``) are arrays whose first axis
-    follows ``sides`` (the arm parts); ``null`` and ``posture`` are lists, one (k, n) basis and
-    one (n,) posture per arm (n: its chain's joints).
+    follows ``sides`` (the arm parts); ``null`` and ``posture`` hold one (k, n) basis and one (n,)
+    posture per arm (n: its chain's joints), as arrays over arms where every arm's (k, n) is the
+    same, else as lists.
     """
 
     def __init__(
@@ -402,7 +403,13 @@ class CartesianImpedance:
         self._gear[:] = np.eye(6)
 
         #: Posture q_0 the nullspace term pulls each arm's chain to [rad], one (n,) per arm.
-        self.posture = [np.asarray(chain_posture(self.parts, p), dtype=float) for p in arms]
+        postures = [np.asarray(chain_posture(self.parts, p), dtype=float) for p in arms]
+        # Arms whose chains share one (k, n) shape (000's two Pandas) keep the bases and the
+        # postures as arrays over arms, so the posture terms of all arms cost one numpy call.
+        self._uniform = (
+            len({(k, q.size) for k, q in zip(self._null_dim, chains_q, strict=True)}) == 1
+        )
+        self.posture = np.array(postures) if self._uniform else postures
         self.reset()
 
     def accepts(self) -> dict[str, tuple[type, ...]]:
@@ -430,10 +437,11 @@ class CartesianImpedance:
             self._model.actuator_biasprm[ids] = 0.0
         self._gear[:] = np.eye(6)
         self._identity_gears = True
-        self.null = [
+        null = [
             np.full((k, q.size), 1.0 / np.sqrt(q.size))
             for k, q in zip(self._null_dim, self._chain_qpos, strict=True)
         ]
+        self.null = np.array(null) if self._uniform else null
         self.gains = np.zeros((n, 6))
         self.damping = np.zeros((n, 6))
         self.gears = self._eye
@@ -523,16 +531,20 @@ class CartesianImpedance:
         # Posture spring projected on the null space of each arm's chain Jacobian.
         null = self._null_vectors(jac)
         if self._posture_act is not None:
-            model.wrap_prm[self._wrap_idx] = np.concatenate([b.reshape(-1) for b in null])
             k_n = config.null_stiffness
             posture = self._posture_bias
-            posture[:, 0] = np.concatenate(
-                [
-                    k_n * (b * q0).sum(axis=1)
-                    for b, q0 in zip(null, self.posture, strict=True)
-                    if b.size
-                ]
-            )
+            if self._uniform:  # (arms, k, n) bases, (arms, n) postures
+                model.wrap_prm[self._wrap_idx] = null.reshape(-1)
+                posture[:, 0] = k_n * (null * self.posture[:, None, :]).sum(axis=2).reshape(-1)
+            else:
+                model.wrap_prm[self._wrap_idx] = np.concatenate([b.reshape(-1) for b in null])
+                posture[:, 0] = np.concatenate(
+                    [
+                        k_n * (b * q0).sum(axis=1)
+                        for b, q0 in zip(null, self.posture, strict=True)
+                        if b.size
+                    ]
+                )
             if posture[0, 1] != -k_n or posture[0, 2] != -config.null_damping:
                 posture[:, 1] = -k_n
                 posture[:, 2] = -config.null_damping
@@ -698,7 +710,7 @@ class CartesianImpedance:
             stiffness=np.diag(k).copy() if diagonal else k.copy(),
         )
 
-    def _null_vectors(self, jac: np.ndarray) -> list[np.ndarray]:
+    def _null_vectors(self, jac: np.ndarray) -> np.ndarray | list[np.ndarray]:
         """Per arm, an orthonormal basis (k, n) of ker J, continuous in time: each previous
         basis vector projected on ker J, less its components along the vectors kept before it
         (Gram-Schmidt).
@@ -708,13 +720,12 @@ class CartesianImpedance:
         joint axes. MuJoCo's small-matrix routines, not numpy's: on 6x7 matrices a call's
         overhead is the cost. A chain of six joints or fewer has no kernel (k = 0).
         """
-        out = []
+        out = np.empty_like(self.null) if self._uniform else [np.empty_like(b) for b in self.null]
         jjt = self._jjt
         for a, dofs in enumerate(self._dofs):
             previous = self.null[a]
-            basis = np.empty_like(previous)
+            basis = out[a]
             if not basis.size:
-                out.append(basis)
                 continue
             arm_jac = self._arm_jac[a]
             arm_jac[:] = jac[a][:, dofs]
@@ -728,7 +739,6 @@ class CartesianImpedance:
                     if norm > 0.1:
                         break
                 n /= norm
-            out.append(basis)
         return out
 
     def _project(
