@@ -271,3 +271,34 @@ def test_one_baxter_arm_alone_is_an_ordinary_case():
     np.testing.assert_allclose(data.ctrl[servo], np.array(RIGHT_JOINT_GAINS.kp) * 0.01)
     with pytest.raises(KeyError, match="left"):
         ctrl.command(data, {"right": JointReference(q), "left": JointReference(q)})
+
+
+def test_direct_mappings_follow_a_declared_correspondence():
+    from bimanual_gym.autonomy import IndependentDualArm
+    from bimanual_gym.interface.gestures import Gesture
+    from bimanual_gym.interface.haptic_devices import FalconCommand, FalconMode, OmniCommand
+    from bimanual_gym.interface.haptic_mapping import DirectDeviceMapping
+    from bimanual_gym.interface.myo_state import MyoArmState
+
+    unit = np.array([1.0, 0.0, 0.0, 0.0])
+    hands = {
+        side: MyoArmState(np.full(3, i), unit, 0.5 * i, Gesture.REST)
+        for i, side in enumerate(("left", "right"))
+    }
+    same = IndependentDualArm()(hands, {})
+    crossed = IndependentDualArm(correspondence={"left": "arm_b", "right": "arm_a"})(hands, {})
+    assert set(crossed) == {"arm_a", "arm_b"}
+    np.testing.assert_array_equal(crossed["arm_a"].pos, same["right"].pos)
+    np.testing.assert_array_equal(crossed["arm_b"].stiffness, same["left"].stiffness)
+    with pytest.raises(KeyError, match="right"):
+        IndependentDualArm(correspondence={"left": "arm_a"})(hands, {})
+
+    falcon = FalconCommand(np.zeros(3), np.zeros(3), unit, FalconMode.POSITION, True, False, None)
+    omni = OmniCommand(np.zeros(7), True, False)
+    # The reference type follows the command's type, whichever part the device is mapped to.
+    refs = DirectDeviceMapping(correspondence={"left": "right", "right": "left"})(
+        {"left": falcon, "right": omni}, {}
+    )
+    assert type(refs["right"]) is PoseReference and type(refs["left"]) is JointReference
+    with pytest.raises(TypeError, match="FalconCommand, OmniCommand"):
+        DirectDeviceMapping()({"left": hands["left"]}, {})

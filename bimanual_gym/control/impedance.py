@@ -401,6 +401,10 @@ class CartesianImpedance:
             else np.zeros((0, 10))
         )
         self._gear[:] = np.eye(6)
+        # Per-arm views made once (a view made per step costs more than the work on it here).
+        self._mocap_ids = [int(i) for i in self._mocap]
+        self._R_rows = list(self._R)
+        self._jac_rows = [(self._jac[a, :3], self._jac[a, 3:]) for a in range(n)]
 
         #: Posture q_0 the nullspace term pulls each arm's chain to [rad], one (n,) per arm.
         postures = [np.asarray(chain_posture(self.parts, p), dtype=float) for p in arms]
@@ -464,11 +468,12 @@ class CartesianImpedance:
             raise ValueError(f"{side}: the Cartesian impedance needs a stiffness in its reference")
         if not (t.engaged and t.track_position and t.track_orientation):
             raise ValueError(f"{side}: the Cartesian impedance tracks the whole pose, always")
-        data.mocap_pos[self._mocap[a]] = t.pos
-        data.mocap_quat[self._mocap[a]] = t.quat_wxyz
-        mujoco.mju_quat2Mat(self._R[a], t.quat_wxyz)
-        jac = self._jac
-        mujoco.mj_jacSite(self._model, data, jac[a, :3], jac[a, 3:], self._sites[a])
+        mocap = self._mocap_ids[a]
+        data.mocap_pos[mocap] = t.pos
+        data.mocap_quat[mocap] = t.quat_wxyz
+        mujoco.mju_quat2Mat(self._R_rows[a], t.quat_wxyz)
+        jac_pos, jac_rot = self._jac_rows[a]
+        mujoco.mj_jacSite(self._model, data, jac_pos, jac_rot, self._sites[a])
         if t.stiffness.ndim == 1:
             self._k[a] = t.stiffness
             return True
