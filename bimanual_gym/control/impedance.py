@@ -333,7 +333,7 @@ class CartesianImpedance:
             ],
             dtype=int,
         )
-        chains_q = [q for q, _ in chains]
+        chains_q = self._chain_qpos
         if self._wrap_idx.size != sum(
             k * q.size for k, q in zip(self._null_dim, chains_q, strict=True)
         ):
