@@ -202,6 +202,10 @@ class KinematicPid:
         self._joint_kd = np.asarray(c.joint_gains.kd, dtype=float)
         self._arm_jac = {s: np.empty((6, n)) for s, n in self._n.items()}
         self._jjt = np.empty((6, 6))
+        self._jjt_exact = np.empty((6, 6))
+        # Diagonal views, made once (a flat iterator per step costs more than the addition).
+        self._jjt_diag = self._jjt.reshape(36)[::7]
+        self._jjt_exact_diag = self._jjt_exact.reshape(36)[::7]
         self._y = np.empty(6)
         self._quat = np.empty(4)
         self.posture = {side: np.zeros(n) for side, n in self._n.items()}
@@ -237,7 +241,7 @@ class KinematicPid:
             qd = self._law(side, references[side], data)
             # Velocity limits: the whole vector scaled down, so the motion keeps its direction.
             if self._engaged[side]:
-                qd = qd / max(1.0, float(np.max(np.abs(qd) / self._vmax)))
+                qd = qd / max(1.0, float((np.abs(qd) / self._vmax).max()))
             data.ctrl[self._act[side]] = qd
             self.velocity[side] = qd
 
@@ -277,15 +281,16 @@ class KinematicPid:
         j[:] = jac[:, self._dofs[side]]
         # q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ u (damped least squares), by MuJoCo's Cholesky routines.
         mujoco.mju_mulMatMatT(jjt, j, j)
-        jjt_exact = jjt.copy()
-        jjt.flat[::7] += self.config.dls_damping**2  # the diagonal
+        jjt_exact = self._jjt_exact
+        jjt_exact[:] = jjt
+        self._jjt_diag += self.config.dls_damping**2
         mujoco.mju_cholFactor(jjt, 0.0)
         mujoco.mju_cholSolve(y, jjt, twist)
         qd = j.T @ y
         # Null-space pull towards the start posture: (I - J^+ J) k (q0 - q), with the exact
         # projector (J has full row rank in Baxter's working region), so it moves no end effector.
         pull = self.config.null_gain * (self.posture[side] - data.qpos[ids.qpos_ids])
-        jjt_exact.flat[::7] += 1e-10
+        self._jjt_exact_diag += 1e-10
         mujoco.mju_cholFactor(jjt_exact, 0.0)
         mujoco.mju_cholSolve(y, jjt_exact, j @ pull)
         qd += pull - j.T @ y
