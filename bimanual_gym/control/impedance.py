@@ -144,7 +144,9 @@ class ImpedanceConfig:
 
 def null_dimension(parts: Sequence[RobotPart], part: RobotPart) -> int:
     """k = n - 6: the kernel dimension of a full-rank Jacobian of ``part``'s chain (module
-    docstring); 0 for a chain of 6 joints or fewer."""
+    docstring); 0 for a chain of 6 joints or fewer. Each arm's chain on its own: for two arms
+    sharing a torso, one arm's posture term is not in the null space of the other's Jacobian
+    (README "Modelling choices")."""
     return max(0, len(chain_joints(tuple(parts), part)) - TASK_DIM)
 
 
