@@ -7,6 +7,8 @@ frame ``b`` to frame ``a``. The heavy lifting is MuJoCo's own ``mju_*`` math.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -120,3 +122,61 @@ def adjoint(R_ab: np.ndarray, p_ab: np.ndarray) -> np.ndarray:
     ad[3:, 3:] = R_ab
     ad[:3, 3:] = skew(p_ab) @ R_ab
     return ad
+
+
+def quat_dot_angle(a_wxyz: np.ndarray, b_wxyz: np.ndarray) -> np.ndarray | float:
+    """arccos(2⟨a, b⟩² − 1) [rad] in [0, π]: the angle of the rotation between unit quaternions,
+    in the form of 003 eq. 18 (the same angle as :func:`quat_angle`, written through cos θ =
+    2 cos²(θ/2) − 1). Quaternions along the last axis: (4,) gives a float, (N, 4) an (N,) array
+    (the per-step form runs in plain ``math``)."""
+    a, b = np.asarray(a_wxyz, dtype=float), np.asarray(b_wxyz, dtype=float)
+    if a.ndim == 1 and b.ndim == 1:
+        dot = float(a @ b)
+        return math.acos(min(1.0, max(-1.0, 2.0 * dot * dot - 1.0)))
+    dot = np.sum(a * b, axis=-1)
+    return np.arccos(np.clip(2.0 * dot * dot - 1.0, -1.0, 1.0))
+
+
+# --- Euler angles (003 §III-A: Z-Y-X) ----------------------------------------------------------
+
+
+def rpy_to_quat_wxyz(rpy_rad: np.ndarray) -> np.ndarray:
+    """Unit quaternion (wxyz, w >= 0) of Z-Y-X Euler angles o = [φ, θ, ψ] = [roll, pitch, yaw]
+    [rad].
+
+    R = R_z(ψ) R_y(θ) R_x(φ) (003 §III-A's Z-Y-X convention, ROS's roll-pitch-yaw). 003 §V writes
+    the T1 target o_d = [φ_d θ_d ψ_d]; we read φ, θ, ψ as roll, pitch, yaw. The product
+    q_z(ψ) ⊗ q_y(θ) ⊗ q_x(φ) written out (it runs every step).
+    """
+    roll, pitch, yaw = (0.5 * float(a) for a in rpy_rad)
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    q = np.array(
+        [
+            cy * cp * cr + sy * sp * sr,
+            cy * cp * sr - sy * sp * cr,
+            cy * sp * cr + sy * cp * sr,
+            sy * cp * cr - cy * sp * sr,
+        ]
+    )
+    return q if q[0] >= 0.0 else -q
+
+
+def quat_wxyz_to_rpy(quat_wxyz: np.ndarray) -> np.ndarray:
+    """[roll, pitch, yaw] [rad] of a unit quaternion (wxyz), pitch in [-π/2, π/2].
+
+    At pitch = ±π/2 (gimbal lock) roll is set to 0 and yaw carries the whole rotation about z.
+    The rotation matrix entries it needs, written out from the (normalised) quaternion.
+    """
+    w, x, y, z = (float(v) for v in quat_wxyz)
+    s = 2.0 / (w * w + x * x + y * y + z * z)
+    r20 = s * (x * z - w * y)
+    pitch = math.asin(max(-1.0, min(1.0, -r20)))
+    if abs(r20) < 1.0 - 1e-12:
+        roll = math.atan2(s * (y * z + w * x), 1.0 - s * (x * x + y * y))
+        yaw = math.atan2(s * (x * y + w * z), 1.0 - s * (y * y + z * z))
+    else:
+        roll = 0.0
+        yaw = math.atan2(-s * (x * y - w * z), 1.0 - s * (x * x + z * z))
+    return np.array([roll, pitch, yaw])

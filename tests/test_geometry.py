@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -12,14 +14,17 @@ from bimanual_gym.geometry import (
     mat_to_quat,
     quat_angle,
     quat_conj,
+    quat_dot_angle,
     quat_mul,
     quat_to_mat,
     quat_to_rotvec,
+    quat_wxyz_to_rpy,
     rot_x,
     rot_y,
     rot_z,
     rotvec_between,
     rotvec_to_quat,
+    rpy_to_quat_wxyz,
     skew,
 )
 
@@ -253,3 +258,49 @@ def test_rotvec_between_is_the_short_world_frame_turn() -> None:
     out = np.zeros(6)
     assert rotvec_between(start, end, out=out[3:]) is not None
     np.testing.assert_allclose(out, [0.0, 0.0, 0.0, 0.0, 0.0, -0.3], atol=1e-12)
+
+
+def test_rpy_conversion_hand_computed_and_round_trip() -> None:
+    # Yaw of π/2 alone: a rotation of π/2 about z.
+    np.testing.assert_allclose(
+        rpy_to_quat_wxyz(np.array([0.0, 0.0, math.pi / 2])),
+        [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)],
+        atol=1e-15,
+    )
+    # Z-Y-X order: R = Rz(yaw) Ry(pitch) Rx(roll), i.e. q = q_z ⊗ q_y ⊗ q_x.
+    roll, pitch, yaw = 0.3, -0.4, 1.2
+    expected = quat_mul(
+        axis_angle_to_quat([0, 0, 1], yaw),
+        quat_mul(axis_angle_to_quat([0, 1, 0], pitch), axis_angle_to_quat([1, 0, 0], roll)),
+    )
+    assert quat_angle(rpy_to_quat_wxyz(np.array([roll, pitch, yaw])), expected) < 1e-7
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        rpy = rng.uniform([-math.pi, -1.5, -math.pi], [math.pi, 1.5, math.pi])
+        np.testing.assert_allclose(quat_wxyz_to_rpy(rpy_to_quat_wxyz(rpy)), rpy, atol=1e-12)
+    # The written-out product against the matrices of the definition, w >= 0 as mat_to_quat.
+    for _ in range(50):
+        roll, pitch, yaw = rng.uniform(-2 * math.pi, 2 * math.pi, 3)
+        q = rpy_to_quat_wxyz(np.array([roll, pitch, yaw]))
+        assert q[0] >= 0.0
+        np.testing.assert_allclose(
+            q, mat_to_quat(rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)), atol=1e-12
+        )
+    # Gimbal lock: the rotation is kept, roll set to 0.
+    q = rpy_to_quat_wxyz(np.array([0.4, math.pi / 2, 0.1]))
+    rpy = quat_wxyz_to_rpy(q)
+    assert rpy[0] == 0.0
+    assert quat_angle(rpy_to_quat_wxyz(rpy), q) < 1e-6
+
+
+def test_quat_dot_angle_is_the_rotation_angle() -> None:
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(20, 4))
+    b = rng.normal(size=(20, 4))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    batch = quat_dot_angle(a, b)
+    for k in range(20):
+        assert quat_dot_angle(a[k], b[k]) == pytest.approx(float(batch[k]), abs=1e-12)
+        assert quat_dot_angle(a[k], b[k]) == pytest.approx(quat_angle(a[k], b[k]), abs=1e-6)
+        assert quat_dot_angle(a[k], -b[k]) == pytest.approx(quat_dot_angle(a[k], b[k]), abs=1e-12)

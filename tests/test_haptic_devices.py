@@ -1,5 +1,5 @@
-"""Falcon and Omni models of 003 §IV-C by hand: eq. 10/12/13/15, deadman, mode switches, axis
-locking, force feedback and bad device input."""
+"""Falcon and Omni device models of 003 §IV-C by hand: eq. 10/12/15, deadman, mode switches and
+bad device input (the assistance: tests/test_haptic_assistance.py)."""
 
 from __future__ import annotations
 
@@ -9,28 +9,20 @@ import numpy as np
 import pytest
 
 from bimanual_gym.geometry import axis_angle_to_quat, quat_angle
-from bimanual_gym.interface.haptic_devices import (
+from bimanual_gym.interface.haptic import (
     BAXTER_NEUTRAL_Q_RAD,
-    FALCON_MAX_FORCE_N,
     OMNI_CENTRE_RAD,
-    OMNI_MAX_FORCE_N,
     FalconConfig,
     FalconInterface,
     FalconMode,
-    ForceFeedback,
     OmniConfig,
     OmniInterface,
     affine_map,
     anchored_offset,
-    attractive_force,
     falcon_layout,
     omni_joint_map,
     omni_layout,
     omni_map_matrix,
-    predict_axis,
-    quat_wxyz_to_rpy,
-    rpy_to_quat_wxyz,
-    saturate,
 )
 
 EE_POS = np.array([0.6, 0.1, 0.2])
@@ -93,80 +85,6 @@ def test_affine_map_and_anchor_hand_computed() -> None:
     np.testing.assert_allclose(affine_map(np.array([0.01, -0.02, 0.03]), 10.0, b), [0.6, 0, 0])
 
 
-@pytest.mark.parametrize("attractor", [(0.3, 0.0, 0.0), (0.1, -0.2, 0.05), (-0.03, 0.04, 0.0)])
-def test_attractive_force_points_to_attractor_with_magnitude_k_distance(attractor) -> None:
-    point = np.array([0.1, 0.2, -0.1])
-    attractor = point + np.array(attractor)
-    force = attractive_force(point, attractor, stiffness=10.0)
-    distance = np.linalg.norm(attractor - point)
-    assert np.linalg.norm(force) == pytest.approx(10.0 * distance)
-    np.testing.assert_allclose(force / np.linalg.norm(force), (attractor - point) / distance)
-    np.testing.assert_array_equal(attractive_force(point, point, 15.0), np.zeros(3))
-
-
-def test_attractive_force_damping_term() -> None:
-    f = attractive_force(np.zeros(3), np.array([0.1, 0, 0]), 10.0, 2.0, np.array([0, 0.5, 0]))
-    np.testing.assert_allclose(f, [1.0, 1.0, 0.0])
-    with pytest.raises(ValueError, match="error_rate"):
-        attractive_force(np.zeros(3), np.ones(3), 10.0, 2.0)
-
-
-def test_saturate_keeps_direction() -> None:
-    np.testing.assert_allclose(saturate(np.array([6.0, 8.0, 0.0]), 5.0), [3.0, 4.0, 0.0])
-    np.testing.assert_array_equal(saturate(np.array([0.3, 0.4, 0.0]), 5.0), [0.3, 0.4, 0.0])
-
-
-@pytest.mark.parametrize(
-    ("displacement", "axis"),
-    [
-        ((0.0, 0.0, 0.004), None),  # below the 5 mm minimum travel
-        ((0.001, 0.0, 0.006), 2),
-        ((0.0, -0.008, 0.003), 1),  # sign does not matter
-        ((0.006, 0.004, 0.0), None),  # not twice the runner-up: ambiguous
-        ((0.010, 0.005, 0.0), 0),  # exactly twice: accepted
-    ],
-)
-def test_predict_axis(displacement, axis) -> None:
-    assert predict_axis(np.array(displacement), 0.005, 2.0) == axis
-
-
-def test_rpy_conversion_hand_computed_and_round_trip() -> None:
-    # Yaw of π/2 alone: a rotation of π/2 about z.
-    np.testing.assert_allclose(
-        rpy_to_quat_wxyz(np.array([0.0, 0.0, math.pi / 2])),
-        [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)],
-        atol=1e-15,
-    )
-    # Z-Y-X order: R = Rz(yaw) Ry(pitch) Rx(roll), i.e. q = q_z ⊗ q_y ⊗ q_x.
-    from bimanual_gym.geometry import quat_mul
-
-    roll, pitch, yaw = 0.3, -0.4, 1.2
-    expected = quat_mul(
-        axis_angle_to_quat([0, 0, 1], yaw),
-        quat_mul(axis_angle_to_quat([0, 1, 0], pitch), axis_angle_to_quat([1, 0, 0], roll)),
-    )
-    assert quat_angle(rpy_to_quat_wxyz(np.array([roll, pitch, yaw])), expected) < 1e-7
-    rng = np.random.default_rng(0)
-    for _ in range(50):
-        rpy = rng.uniform([-math.pi, -1.5, -math.pi], [math.pi, 1.5, math.pi])
-        np.testing.assert_allclose(quat_wxyz_to_rpy(rpy_to_quat_wxyz(rpy)), rpy, atol=1e-12)
-    # The written-out product against the matrices of the definition, w >= 0 as mat_to_quat.
-    from bimanual_gym.geometry import mat_to_quat, rot_x, rot_y, rot_z
-
-    for _ in range(50):
-        roll, pitch, yaw = rng.uniform(-2 * math.pi, 2 * math.pi, 3)
-        q = rpy_to_quat_wxyz(np.array([roll, pitch, yaw]))
-        assert q[0] >= 0.0
-        np.testing.assert_allclose(
-            q, mat_to_quat(rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)), atol=1e-12
-        )
-    # Gimbal lock: the rotation is kept, roll set to 0.
-    q = rpy_to_quat_wxyz(np.array([0.4, math.pi / 2, 0.1]))
-    rpy = quat_wxyz_to_rpy(q)
-    assert rpy[0] == 0.0
-    assert quat_angle(rpy_to_quat_wxyz(rpy), q) < 1e-6
-
-
 # --- Falcon: position mode, deadman, switching -------------------------------------------------
 
 
@@ -189,7 +107,6 @@ def test_deadman_released_holds_and_repress_does_not_jump() -> None:
         cmd, _ = falcon.update(falcon_ch((x, 0.01, 0.0), deadman=0.0))
         assert not cmd.engaged
         np.testing.assert_array_equal(cmd.pos_m, held)
-        np.testing.assert_array_equal(falcon.haptic_force(EE_POS), np.zeros(3))
     cmd, _ = falcon.update(falcon_ch((-0.03, 0.01, 0.0)))  # pressed again elsewhere
     np.testing.assert_allclose(cmd.pos_m, held)
     cmd, _ = falcon.update(falcon_ch((-0.02, 0.01, 0.0)))
@@ -222,97 +139,11 @@ def test_orientation_mode_hand_computed_and_position_held() -> None:
     falcon = make_falcon()
     falcon.update(falcon_ch((0.0, 0.0, 0.0), ori_mode=1.0))
     cmd, _ = falcon.update(falcon_ch((0.0, 0.004, 0.0), ori_mode=1.0))  # not yet locked
-    assert cmd.mode is FalconMode.ORIENTATION and cmd.locked_axis is None
+    assert cmd.mode is FalconMode.ORIENTATION and not cmd.anchored
     # eq. 12: o_d = C o_f + d, anchored at the identity (rpy 0): pitch = 30 rad/m × 4 mm.
     np.testing.assert_allclose(cmd.rpy_rad, [0.0, 0.12, 0.0], atol=1e-15)
     assert quat_angle(cmd.quat_wxyz, axis_angle_to_quat([0, 1, 0], 0.12)) < 1e-7
     np.testing.assert_array_equal(cmd.pos_m, EE_POS)
-
-
-# --- Falcon: intention prediction and axis locking ---------------------------------------------
-
-
-def test_orientation_locks_to_dominant_axis_and_renders_perpendicular_field() -> None:
-    falcon = make_falcon(lock_command=True)
-    falcon.update(falcon_ch((0.0, 0.0, 0.0), ori_mode=1.0))
-    cmd, _ = falcon.update(falcon_ch((0.001, 0.0, 0.006)))  # mostly along z: yaw
-    assert cmd.locked_axis == 2
-    np.testing.assert_allclose(cmd.rpy_rad, [0.03, 0.0, 0.18], atol=1e-15)
-    np.testing.assert_array_equal(falcon.haptic_force(EE_POS), np.zeros(3))  # on the lock line
-    # Drift 4 mm along x and 2 mm along y while moving on along z: roll and pitch stay locked.
-    cmd, _ = falcon.update(falcon_ch((0.005, 0.002, 0.010)))
-    assert cmd.locked_axis == 2
-    np.testing.assert_allclose(cmd.rpy_rad, [0.03, 0.0, 0.30], atol=1e-15)
-    # Perpendicular springs, K = 15 N/rad on C × off-line travel; none along z.
-    force = falcon.haptic_force(EE_POS)
-    np.testing.assert_allclose(force, [-15.0 * 30.0 * 0.004, -15.0 * 30.0 * 0.002, 0.0])
-
-
-def test_haptic_only_lock_leaves_the_command_free() -> None:
-    falcon = make_falcon()  # the default: 003's purely haptic lock
-    falcon.update(falcon_ch((0.0, 0.0, 0.0), ori_mode=1.0))
-    falcon.update(falcon_ch((0.0, 0.0, 0.006)))
-    cmd, _ = falcon.update(falcon_ch((0.004, 0.0, 0.010)))
-    assert cmd.locked_axis == 2
-    np.testing.assert_allclose(cmd.rpy_rad, [0.12, 0.0, 0.30], atol=1e-15)  # eq. 12 unchanged
-    np.testing.assert_allclose(falcon.haptic_force(EE_POS), [-15.0 * 0.12, 0.0, 0.0])
-
-
-def test_breaking_away_from_the_lock_line_unlocks_without_a_jump() -> None:
-    falcon = make_falcon()
-    falcon.update(falcon_ch((0.0, 0.0, 0.0), ori_mode=1.0))
-    locked = falcon.update(falcon_ch((0.0, 0.0, 0.006)))[0]
-    assert locked.locked_axis == 2
-    cmd, _ = falcon.update(falcon_ch((0.025, 0.0, 0.006)))  # 25 mm off the line > 20 mm
-    assert cmd.locked_axis is None
-    np.testing.assert_allclose(cmd.rpy_rad, locked.rpy_rad)  # held at the break-away
-    cmd, _ = falcon.update(falcon_ch((0.032, 0.0, 0.006)))  # predicts again: roll
-    assert cmd.locked_axis == 0
-    np.testing.assert_allclose(cmd.rpy_rad, locked.rpy_rad + np.array([30.0 * 0.007, 0.0, 0.0]))
-
-
-def test_deadman_release_and_mode_change_clear_the_lock() -> None:
-    falcon = make_falcon()
-    falcon.update(falcon_ch((0.0, 0.0, 0.0), ori_mode=1.0))
-    assert falcon.update(falcon_ch((0.0, 0.008, 0.0)))[0].locked_axis == 1
-    assert falcon.update(falcon_ch((0.0, 0.008, 0.0), deadman=0.0))[0].locked_axis is None
-    assert falcon.update(falcon_ch((0.0, 0.008, 0.0)))[0].locked_axis is None
-    assert falcon.update(falcon_ch((0.0, 0.016, 0.0)))[0].locked_axis == 1
-    assert falcon.update(falcon_ch((0.0, 0.016, 0.0), pos_mode=1.0))[0].locked_axis is None
-
-
-# --- Falcon: haptic assistance of eq. 13 -------------------------------------------------------
-
-
-def test_position_assistance_pulls_towards_the_arm_with_k_10() -> None:
-    falcon = make_falcon()
-    falcon.update(falcon_ch((0.0, 0.0, 0.0)))
-    falcon.update(falcon_ch((0.003, -0.004, 0.0)))  # p_d = EE_POS + (0.03, -0.04, 0)
-    force = falcon.haptic_force(EE_POS)  # the arm has not moved yet: e_p = (0.03, -0.04, 0)
-    np.testing.assert_allclose(force, [-0.3, 0.4, 0.0])
-    assert np.linalg.norm(force) == pytest.approx(10.0 * 0.05)
-    # Arm caught up: no force; arm beyond the command: the force points towards the arm.
-    np.testing.assert_allclose(
-        falcon.haptic_force(EE_POS + np.array([0.03, -0.04, 0.0])), 0.0, atol=1e-15
-    )
-    np.testing.assert_allclose(
-        falcon.haptic_force(EE_POS + np.array([0.03, 0.0, 0.0])), [0.0, 0.4, 0.0]
-    )
-
-
-def test_position_assistance_saturates_at_the_falcon_peak_force() -> None:
-    falcon = make_falcon()
-    falcon.update(falcon_ch((-0.05, 0.0, 0.0)))
-    falcon.update(falcon_ch((0.05, 0.0, 0.0)))  # p_d 1 m ahead of the arm: K e = 10 N
-    np.testing.assert_allclose(falcon.haptic_force(EE_POS), [-FALCON_MAX_FORCE_N, 0.0, 0.0])
-
-
-def test_position_assistance_damping_uses_the_error_rate() -> None:
-    falcon = make_falcon(d_position=2.0, sample_period_s=0.02)
-    falcon.update(falcon_ch((0.0, 0.0, 0.0)))
-    falcon.haptic_force(EE_POS)  # e = 0
-    falcon.update(falcon_ch((0.001, 0.0, 0.0)))  # e_p = 0.01 m in 20 ms: ė_p = 0.5 m/s
-    np.testing.assert_allclose(falcon.haptic_force(EE_POS), [-10.0 * 0.01 - 2.0 * 0.5, 0, 0])
 
 
 # --- Falcon: bad input -------------------------------------------------------------------------
@@ -350,10 +181,7 @@ def test_falcon_wrong_shape_and_config_validation() -> None:
     for kwargs in (
         {"position_scale": (10.0, -10.0, 10.0)},
         {"orientation_scale": (30.0, 30.0)},
-        {"k_position": -1.0},
-        {"d_orientation": math.nan},
-        {"intention_dominance": 0.5},
-        {"sample_period_s": 0.0},
+        {"position_scale": (10.0, math.nan, 10.0)},
     ):
         with pytest.raises(ValueError):
             FalconConfig(**kwargs)
@@ -429,51 +257,13 @@ def test_omni_config_validation() -> None:
         {"signs": (1, 1, 1, 1, 1)},
         {"signs": (1, 1, 2, 1, 1, 1)},
         {"offset_rad": (0.0,) * 6},
-        {"force_cutoff_hz": 30.0},  # above Nyquist at 50 Hz
-        {"force_scale": -0.1},
     ):
         with pytest.raises(ValueError):
             OmniConfig(**kwargs)
 
 
-# --- F/T force feedback ------------------------------------------------------------------------
-
-
-def test_force_feedback_dc_gain_is_the_scale() -> None:
-    fb = ForceFeedback(cutoff_hz=10.0, sample_rate_hz=50.0, scale=0.2, max_force_n=3.3)
-    for _ in range(200):
-        out, dropped = fb.update(np.array([0.0, 2.0, -10.0]))
-    assert not dropped
-    np.testing.assert_allclose(out, [0.0, 0.4, -2.0], atol=1e-12)
-
-
-def test_force_feedback_is_a_low_pass_with_the_documented_cutoff() -> None:
-    fs, fc = 50.0, 10.0
-    fb = ForceFeedback(cutoff_hz=fc, sample_rate_hz=fs, scale=1.0, max_force_n=1e9)
-    t = np.arange(2000) / fs
-    out = np.array([fb.update(np.array([math.sin(2 * math.pi * fc * ti), 0, 0]))[0][0] for ti in t])
-    amplitude = np.max(np.abs(out[1000:]))
-    assert amplitude == pytest.approx(1.0 / math.sqrt(2.0), rel=0.02)  # -3 dB at the cutoff
-    # A step is not passed at once: the first output is b0 of the biquad, well below 1.
-    fb.reset()
-    first, _ = fb.update(np.array([1.0, 0.0, 0.0]))
-    assert 0.0 < first[0] < 0.3
-
-
-def test_force_feedback_saturates_and_holds_on_bad_input() -> None:
-    omni = OmniInterface()
-    for _ in range(200):
-        out, _ = omni.feedback.update(np.array([0.0, 0.0, -30.0]))  # 0.2 × 30 N = 6 N > 3.3 N
-    np.testing.assert_allclose(out, [0.0, 0.0, -OMNI_MAX_FORCE_N])
-    held, dropped = omni.feedback.update(np.array([math.nan, 0.0, 0.0]))
-    assert dropped
-    np.testing.assert_array_equal(held, out)
-    with pytest.raises(ValueError, match=r"shape \(3,\)"):
-        omni.feedback.update(np.zeros(2))
-
-
 def test_falcon_sdk_frame_maps_to_cs0_axes_by_a_rotation():
-    from bimanual_gym.interface.haptic_devices import falcon_sdk_to_cs0
+    from bimanual_gym.interface.haptic_devices import falcon_sdk_to_cs0  # the kept import path
 
     np.testing.assert_array_equal(falcon_sdk_to_cs0([0.0, 0.0, -0.01]), [0.01, 0.0, 0.0])
     np.testing.assert_array_equal(falcon_sdk_to_cs0([-0.01, 0.0, 0.0]), [0.0, 0.01, 0.0])
@@ -484,7 +274,5 @@ def test_falcon_sdk_frame_maps_to_cs0_axes_by_a_rotation():
 
 def test_device_channel_bounds_are_finite() -> None:
     """The dropout rule reads ±inf as out of range only because every bound is finite."""
-    from bimanual_gym.interface.haptic_devices import falcon_layout, omni_layout
-
     for layout in (falcon_layout(), omni_layout()):
         assert np.isfinite(layout.low).all() and np.isfinite(layout.high).all()

@@ -12,8 +12,8 @@ import bimanual_gym  # noqa: F401  (registers the envs)
 from bimanual_gym.control.kinematic import LEFT_TASK_GAINS, RIGHT_JOINT_GAINS, JointReference
 from bimanual_gym.envs import surface_metrics as sm
 from bimanual_gym.envs import whiteboard as wb
-from bimanual_gym.geometry import mat_to_quat
-from bimanual_gym.interface.haptic_devices import OMNI_CENTRE_RAD, quat_wxyz_to_rpy
+from bimanual_gym.geometry import mat_to_quat, quat_wxyz_to_rpy
+from bimanual_gym.interface.haptic.channels import OMNI_CENTRE_RAD
 from bimanual_gym.policies.haptic_operator import HapticOperator, HapticOperatorParams
 from bimanual_gym.robots.baxter import BAXTER_VELOCITY_LIMITS_RAD_S
 from bimanual_gym.wrappers import HapticAssistance
@@ -296,9 +296,25 @@ def test_orientation_assistance_locks_to_one_axis():
     obs = None
     for k in range(1, 11):  # along z (yaw), drifting 2 mm in x
         obs, *_ = env.step(action(falcon((0.0002 * k, 0.0, 0.001 * k), 1.0)))
-    assert named(env, obs, "operator/left/locked_axis")[0] == 2.0
+    assert named(env, obs, "assistance/falcon/locked_axis")[0] == 2.0
     force = named(env, obs, "haptic/falcon/force")
     assert force[2] == 0.0 and force[0] < 0.0  # pulled back onto the z line, free along z
+
+
+def test_without_assistance_no_intention_is_predicted_or_observed():
+    """The intention prediction is the assistance's: off, nothing of it runs or is observed,
+    and the Falcon's command is eq. 12 unchanged."""
+    env = gym.make(POSE)
+    env.reset(seed=0)
+    names = env.unwrapped.observation_names
+    assert not [n for n in names if "locked_axis" in n or n.startswith("assistance/")]
+    env.step(action(falcon((0, 0, 0), 1.0, 0.0, 1.0)))
+    start = env.unwrapped.interface.falcon.command().rpy_rad
+    for k in range(1, 11):  # the same motion that locks z when assisted
+        obs, *_ = env.step(action(falcon((0.0002 * k, 0.0, 0.001 * k), 1.0)))
+    np.testing.assert_array_equal(named(env, obs, "haptic/falcon/force"), 0.0)
+    rpy = named(env, obs, "operator/left/rpy_cmd")
+    np.testing.assert_allclose(rpy, start + 30.0 * np.array([0.002, 0.0, 0.010]), atol=1e-12)
 
 
 def test_omni_renders_the_filtered_scaled_contact_force_away_from_the_board():
@@ -312,7 +328,8 @@ def test_omni_renders_the_filtered_scaled_contact_force_away_from_the_board():
     rendered = named(env, obs, "haptic/omni/force")
     normal = u.data.body("board").xmat.reshape(3, 3)[:, 2]
     assert rendered @ normal > 0.5 * np.linalg.norm(rendered) > 0.0  # pushes the eraser off
-    world = u.task.tool_force_world(u.data)
+    world = u.interface.tool_force()
+    np.testing.assert_array_equal(world, u.task.tool_force_world(u.data))
     # 0.2 x the (settled, low-passed) force, below the Omni's 3.3 N.
     assert np.linalg.norm(rendered) == pytest.approx(0.2 * np.linalg.norm(world), rel=0.15)
     assert np.linalg.norm(rendered) <= 3.3 + 1e-9

@@ -11,7 +11,7 @@ from bimanual_gym.envs.box_rotate import BoxRotate, BoxRotateConfig
 from bimanual_gym.envs.box_tilt import BoxTilt, BoxTiltConfig
 from bimanual_gym.envs.teleop_env import Task, TeleopEnv
 from bimanual_gym.envs.whiteboard import Whiteboard, WhiteboardConfig, right_start
-from bimanual_gym.interface.haptic_devices import FalconConfig, OmniConfig
+from bimanual_gym.interface.haptic import FalconConfig, OmniConfig
 from bimanual_gym.interface.haptic_teleop import HapticDevices
 from bimanual_gym.interface.myo_armbands import MyoArmbands, MyoConfig
 
@@ -75,10 +75,12 @@ def make_box_tilt(
     return _myo_env(BoxTilt(task), operator, impedance, render_mode, width, height)
 
 
-def whiteboard_omni_config(subtasks: tuple[str, ...] = ("wipe",), **kwargs: float) -> OmniConfig:
+def whiteboard_omni_config(
+    subtasks: tuple[str, ...] = ("wipe",), signs: tuple[int, ...] = (1, 1, 1, 1, 1, 1)
+) -> OmniConfig:
     """The Omni map of a whiteboard task: the middle of its ranges is the right arm's start
     posture (e0 held at its start angle, 003 §IV-C.2)."""
-    return OmniConfig.centred_at(right_start(subtasks), **kwargs)
+    return OmniConfig.centred_at(right_start(subtasks), signs)
 
 
 def _whiteboard_env(
@@ -96,9 +98,11 @@ def _whiteboard_env(
         task = WhiteboardConfig(subtasks=subtasks)
     elif task.subtasks != subtasks:
         raise ValueError(f"this env's subtasks are {subtasks}, the config has {task.subtasks}")
+    whiteboard = Whiteboard(task)
+    omni = omni if omni is not None else whiteboard_omni_config(subtasks)
     return TeleopEnv(
-        Whiteboard(task),
-        HapticDevices(falcon, omni if omni is not None else whiteboard_omni_config(subtasks)),
+        whiteboard,
+        HapticDevices(falcon, omni, tool_force=whiteboard.tool_force_world),
         controller=controller,
         render_mode=render_mode,
         width=width,

@@ -47,8 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bimanual_gym.geometry import rotvec_between
-from bimanual_gym.interface.haptic_devices import rpy_to_quat_wxyz
+from bimanual_gym.geometry import rotvec_between, rpy_to_quat_wxyz
 
 # 003 §V: "the maximum time to carry out any task trial was set to t_max = 150 s".
 T_MAX_S = 150.0
@@ -60,7 +59,7 @@ FORCE_BOUNDS_N = (5.0, 15.0)
 # 003 eq. 29: surfaces parallel when a(t) < -0.99.
 ALIGNMENT_THRESHOLD = -0.99
 # 003 §V: T1 target p_d = [0.613 -0.022 0.201] m, o_d = [2.5 -0.5 -0.7] rad (read as roll,
-# pitch, yaw: haptic_devices.rpy_to_quat_wxyz).
+# pitch, yaw: geometry.rpy_to_quat_wxyz).
 T1_TARGET_POS_M = (0.613, -0.022, 0.201)
 T1_TARGET_RPY_RAD = (2.5, -0.5, -0.7)
 

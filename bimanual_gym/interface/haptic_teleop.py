@@ -3,18 +3,21 @@
 Action (15 channels): the Falcon's 7 (``falcon/pos/{x,y,z}`` [m], ``falcon/button/{deadman,
 position_mode, orientation_mode, gripper}``), then the Omni's 8 (``omni/q/{0..5}`` [rad],
 ``omni/button/{deadman, gripper}``); bad input as documented in
-:mod:`~bimanual_gym.interface.haptic_devices`.
+:mod:`~bimanual_gym.interface.haptic.dropouts`.
 
 Decoded state (observation ``operator/...``): the Falcon's pose command (position, Z-Y-X Euler
-angles), mode (0 position, 1 orientation), deadman, locked axis (−1: none); the Omni's joint
-command q_d (eq. 15) and deadman.
+angles), mode (0 position, 1 orientation), deadman; the Omni's joint command q_d (eq. 15) and
+deadman.
 
-Feedback (observation ``haptic/...``, after the physics step): the force each device should
-render [N] — the Falcon's eq. 13 field in its handle axes, the Omni's filtered, scaled F/T force
-in CS0 axes (003: "the user feel[s] the force as if the haptic device was the robotic arm
-itself"). The interface computes both every step; the env renders them only through an
-assistance layer (:class:`~bimanual_gym.wrappers.haptic_assistance.HapticAssistance`):
-assistance off is 003's condition without force feedback.
+Feedback (observation ``haptic/...``, after the physics step): the force each device renders
+[N] — the Falcon in its handle axes, the Omni in CS0 axes (003: "the user feel[s] the force as
+if the haptic device was the robotic arm itself"). The devices render nothing by themselves
+(003's assistance OFF: zero); what they render, and everything it takes to compute it (eq. 13's
+field, the intention prediction, the filtered F/T force), is the assistance layer's
+(:class:`~bimanual_gym.wrappers.haptic_assistance.HapticAssistance`). The interface only keeps
+what the layer may render from, after each physics step: the left arm's measured end-effector
+position (:attr:`HapticDevices.measured_left_pos`) and, through the ``tool_force`` it is handed
+at construction, the contact force on the right arm's tool (:meth:`HapticDevices.tool_force`).
 
 While the Falcon's deadman is released the map holds the arm's *measured* pose (it "stopped
 immediately and kept still"), so pressing it again continues from where the arm stands.
@@ -22,7 +25,7 @@ immediately and kept still"), so pressing it again continues from where the arm 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import mujoco
@@ -30,20 +33,20 @@ import numpy as np
 
 from bimanual_gym.autonomy import DirectDeviceMapping
 from bimanual_gym.channels import ChannelLayout, scalar, values, vec3
-from bimanual_gym.interface.haptic_devices import (
+from bimanual_gym.interface.haptic.channels import (
     BAXTER_HELD_JOINT,
     BAXTER_JOINTS,
     OMNI_CENTRE_RAD,
+    falcon_layout,
+    omni_layout,
+)
+from bimanual_gym.interface.haptic.falcon import (
     FalconCommand,
     FalconConfig,
     FalconInterface,
     FalconMode,
-    OmniCommand,
-    OmniConfig,
-    OmniInterface,
-    falcon_layout,
-    omni_layout,
 )
+from bimanual_gym.interface.haptic.omni import OmniCommand, OmniConfig, OmniInterface
 from bimanual_gym.interface.operator_command import ArmCommand, Control, check_controls
 from bimanual_gym.robots.ik import solve_ik
 
@@ -70,7 +73,6 @@ def haptic_state_layout() -> ChannelLayout:
             vec3("operator/left/rpy_cmd", unit="rad, Z-Y-X roll pitch yaw"),
             scalar("operator/left/mode", 0.0, 1.0, unit="0 position, 1 orientation"),
             scalar("operator/left/engaged", 0.0, 1.0, unit="1 deadman held"),
-            scalar("operator/left/locked_axis", -1.0, 2.0, unit="-1 none, 0 x, 1 y, 2 z"),
             values("operator/right/q_cmd", len(BAXTER_JOINTS), unit="rad (s0..w2)"),
             scalar("operator/right/engaged", 0.0, 1.0, unit="1 deadman held"),
         ]
@@ -80,8 +82,8 @@ def haptic_state_layout() -> ChannelLayout:
 def haptic_feedback_layout() -> ChannelLayout:
     return ChannelLayout(
         [
-            vec3("haptic/falcon/force", unit="N, handle axes (003 eq. 13)"),
-            vec3("haptic/omni/force", unit="N, CS0 axes (filtered, scaled F/T)"),
+            vec3("haptic/falcon/force", unit="N rendered, handle axes"),
+            vec3("haptic/omni/force", unit="N rendered, CS0 axes"),
         ]
     )
 
@@ -92,7 +94,15 @@ class HapticDevices:
     sides = ("left", "right")
     sample_period_s = HAPTIC_SAMPLE_PERIOD_S
 
-    def __init__(self, falcon: FalconConfig | None = None, omni: OmniConfig | None = None) -> None:
+    def __init__(
+        self,
+        falcon: FalconConfig | None = None,
+        omni: OmniConfig | None = None,
+        tool_force: Callable[[mujoco.MjData], np.ndarray] | None = None,
+    ) -> None:
+        """``tool_force(data)``: the environment's force on the right arm's tool [N], CS0 axes
+        (the task's F/T reading after gravity compensation), what the Omni's force feedback
+        reflects; None: the tool senses no force."""
         self.falcon = FalconInterface(falcon)
         self.omni = OmniInterface(omni)
         self.layout = falcon_layout() + omni_layout()
@@ -101,6 +111,10 @@ class HapticDevices:
         self.feedback_layout = haptic_feedback_layout()
         self._n_falcon = self.falcon.layout.size
         self._scratch: tuple[mujoco.MjModel, mujoco.MjData] | None = None
+        self._tool_force = tool_force
+        self._data: mujoco.MjData | None = None
+        self._left_pos = np.zeros(3)
+        self._left_quat = np.array([1.0, 0.0, 0.0, 0.0])
         self.reset()
 
     def reset(self, home_hand_poses: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None):
@@ -220,17 +234,29 @@ class HapticDevices:
         return np.array(_falcon_row(left) + _omni_row(right))
 
     def feedback(self, env: Any) -> np.ndarray:
-        """Forces to render after the physics step (module docstring); holds the Falcon map at
-        the measured pose while its deadman is released."""
+        """After the physics step: hold the Falcon map at the measured pose while its deadman
+        is released, keep what an assistance layer renders from; render nothing (zeros of
+        ``feedback_layout``: the devices add no force of their own)."""
         data = env.data
         left = env.arms["left"].site_id
-        ee_pos = data.site_xpos[left].copy()
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, data.site_xmat[left])
-        self.falcon.hold(ee_pos, quat)
-        falcon_force = self.falcon.haptic_force(ee_pos)
-        omni_force, _ = self.omni.feedback.update(env.task.tool_force_world(data))
-        return np.concatenate([falcon_force, omni_force])
+        self._data = data
+        self._left_pos = data.site_xpos[left].copy()
+        mujoco.mju_mat2Quat(self._left_quat, data.site_xmat[left])
+        self.falcon.hold(self._left_pos, self._left_quat)
+        return np.zeros(self.feedback_layout.size)
+
+    @property
+    def measured_left_pos(self) -> np.ndarray:
+        """The left end effector's position [m] (CS0) after the last physics step: p^L of
+        003 eq. 13."""
+        return self._left_pos
+
+    def tool_force(self) -> np.ndarray:
+        """The environment's force on the right arm's tool [N], CS0 axes, after the last
+        physics step (zeros without a ``tool_force`` source or before the first reset)."""
+        if self._tool_force is None or self._data is None:
+            return np.zeros(3)
+        return np.asarray(self._tool_force(self._data), dtype=float)
 
 
 def _falcon_row(cmd: FalconCommand) -> list[float]:
@@ -239,7 +265,6 @@ def _falcon_row(cmd: FalconCommand) -> list[float]:
         *cmd.rpy_rad.tolist(),
         float(cmd.mode),
         float(cmd.engaged),
-        -1.0 if cmd.locked_axis is None else float(cmd.locked_axis),
     ]
 
 

@@ -55,16 +55,15 @@ import mujoco
 import numpy as np
 
 from bimanual_gym.envs.whiteboard import ERASER_STANDOFF_M
-from bimanual_gym.geometry import mat_to_quat, quat_to_mat
-from bimanual_gym.interface.haptic_devices import (
+from bimanual_gym.geometry import mat_to_quat, quat_to_mat, quat_wxyz_to_rpy
+from bimanual_gym.interface.haptic.channels import (
     BAXTER_HELD_JOINT,
+    FALCON_WORKSPACE_M,
     OMNI_JOINT_RANGES_RAD,
-    quat_wxyz_to_rpy,
 )
 from bimanual_gym.robots.ik import solve_ik
 from bimanual_gym.trajectory import min_jerk
 
-FALCON_WORKSPACE_M = 0.0508  # Novint Falcon: a 4" cube about its centre (datasheet)
 FALCON_REACH_M = 0.045  # the handle's comfortably usable half-range
 REACH_S = 3.0  # the eraser's move from a parked arm to its stand-off
 MAX_DEPTH_M = 0.08  # how far past the board surface the operator ever means the eraser
