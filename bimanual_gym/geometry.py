@@ -127,14 +127,26 @@ def adjoint(R_ab: np.ndarray, p_ab: np.ndarray) -> np.ndarray:
 def quat_dot_angle(a_wxyz: np.ndarray, b_wxyz: np.ndarray) -> np.ndarray | float:
     """arccos(2⟨a, b⟩² − 1) [rad] in [0, π]: the angle of the rotation between unit quaternions,
     in the form of 003 eq. 18 (the same angle as :func:`quat_angle`, written through cos θ =
-    2 cos²(θ/2) − 1). Quaternions along the last axis: (4,) gives a float, (N, 4) an (N,) array
-    (the per-step form runs in plain ``math``)."""
+    2 cos²(θ/2) − 1). ``a`` (4,) or (N, 4), ``b`` (4,): a float, or an (N,) array (the
+    per-step form runs in plain ``math``)."""
     a, b = np.asarray(a_wxyz, dtype=float), np.asarray(b_wxyz, dtype=float)
-    if a.ndim == 1 and b.ndim == 1:
+    if a.ndim == 1:
         dot = float(a @ b)
         return math.acos(min(1.0, max(-1.0, 2.0 * dot * dot - 1.0)))
-    dot = np.sum(a * b, axis=-1)
+    dot = a @ b
     return np.arccos(np.clip(2.0 * dot * dot - 1.0, -1.0, 1.0))
+
+
+def quat_z_axis(quat_wxyz: np.ndarray) -> tuple[float, float, float]:
+    """The third column of a quaternion's rotation matrix (its frame's z axis), in the
+    homogeneous form divided by |q|², so the quaternion need not be exactly unit."""
+    w, x, y, z = (float(v) for v in quat_wxyz)
+    n2 = w * w + x * x + y * y + z * z
+    return (
+        2.0 * (x * z + w * y) / n2,
+        2.0 * (y * z - w * x) / n2,
+        (w * w - x * x - y * y + z * z) / n2,
+    )
 
 
 # --- Euler angles (003 §III-A: Z-Y-X) ----------------------------------------------------------

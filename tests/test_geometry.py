@@ -19,6 +19,7 @@ from bimanual_gym.geometry import (
     quat_to_mat,
     quat_to_rotvec,
     quat_wxyz_to_rpy,
+    quat_z_axis,
     rot_x,
     rot_y,
     rot_z,
@@ -296,11 +297,20 @@ def test_rpy_conversion_hand_computed_and_round_trip() -> None:
 def test_quat_dot_angle_is_the_rotation_angle() -> None:
     rng = np.random.default_rng(3)
     a = rng.normal(size=(20, 4))
-    b = rng.normal(size=(20, 4))
     a /= np.linalg.norm(a, axis=1, keepdims=True)
-    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    b = rng.normal(size=4)
+    b /= np.linalg.norm(b)
     batch = quat_dot_angle(a, b)
     for k in range(20):
-        assert quat_dot_angle(a[k], b[k]) == pytest.approx(float(batch[k]), abs=1e-12)
-        assert quat_dot_angle(a[k], b[k]) == pytest.approx(quat_angle(a[k], b[k]), abs=1e-6)
-        assert quat_dot_angle(a[k], -b[k]) == pytest.approx(quat_dot_angle(a[k], b[k]), abs=1e-12)
+        assert quat_dot_angle(a[k], b) == pytest.approx(float(batch[k]), abs=1e-12)
+        assert quat_dot_angle(a[k], b) == pytest.approx(quat_angle(a[k], b), abs=1e-6)
+        assert quat_dot_angle(-a[k], b) == pytest.approx(quat_dot_angle(a[k], b), abs=1e-12)
+
+
+def test_quat_z_axis_is_the_matrix_third_column() -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        np.testing.assert_allclose(
+            quat_z_axis(q), quat_to_mat(q / np.linalg.norm(q))[:, 2], atol=1e-12
+        )

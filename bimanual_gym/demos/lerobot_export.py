@@ -79,49 +79,15 @@ from bimanual_gym.demos.recording import (
     load_session,
     make_from_spec_dict,
 )
+from bimanual_gym.envs.registry import ROBOT_TYPES, TASK_DESCRIPTIONS
 
 EXTRA = "lerobot"
 METADATA_FILE = "meta/bimanual_gym.json"
 ACTIONS_FILE = "meta/bimanual_gym_actions.npz"  # exact float64 actions of a float32 export
 VIDEO_BACKEND = "pyav"
 
-# One sentence per task, for LeRobot's task strings (language-conditioned policies read them).
-TASK_DESCRIPTIONS: dict[str, str] = {
-    "BoxPickPlace": (
-        "BoxPickPlace: pick the box up from the right area and place it in the left one over "
-        "the obstacle"
-    ),
-    "BoxRotate": (
-        "BoxRotate: pick the box up, rotate it 90 degrees about the axis through the end "
-        "effectors and put it back on the table"
-    ),
-    "BoxTilt": (
-        "BoxTilt: pick the box up, tilt it clockwise and counter-clockwise by more than 45 "
-        "degrees and place it back in its start area"
-    ),
-}
-
-# LeRobot's robot_type per task: two Franka Pandas (000) or a Baxter (003).
-TASK_DESCRIPTIONS.update(
-    {
-        "WhiteboardPose": (
-            "WhiteboardPose: move the whiteboard held by the left arm to the reference pose "
-            "with the Falcon"
-        ),
-        "WhiteboardWipe": (
-            "WhiteboardWipe: wipe the ink off the whiteboard with the eraser on the right arm, "
-            "through the Omni, pressing 5 to 15 N without pulling the board off its magnets"
-        ),
-        "WhiteboardClean": (
-            "WhiteboardClean: place the whiteboard at the reference pose with the Falcon, then "
-            "wipe it with the Omni"
-        ),
-    }
-)
-ROBOT_TYPES: dict[str, str] = {
-    name: "bimanual_baxter" if name.startswith("Whiteboard") else "bimanual_panda"
-    for name in TASK_DESCRIPTIONS
-}
+# One sentence per task (LeRobot's task strings: language-conditioned policies read them) and
+# LeRobot's robot_type per task: each task family declares both (bimanual_gym.envs.registry).
 DEFAULT_ROBOT_TYPE = "bimanual_panda"
 
 FRAME_PAIRING = (

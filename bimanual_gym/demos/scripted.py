@@ -1,9 +1,12 @@
-"""Run simulated operators through a task and collect each episode's metrics."""
+"""Run simulated operators through a task and collect each episode's metrics.
+
+Which operator drives an env, under which strategies and wrappers, is its task family's
+declaration (:mod:`bimanual_gym.envs.registry`); nothing here names a family."""
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -12,12 +15,9 @@ import gymnasium as gym
 import numpy as np
 
 from bimanual_gym._extras import require
+from bimanual_gym.envs.registry import STRATEGIES, Strategy, families, family_of
 from bimanual_gym.policies import OperatorParams, ScriptedOperator
-from bimanual_gym.policies.haptic_operator import HapticOperator, HapticOperatorParams
-from bimanual_gym.policies.plans import plan_for
-from bimanual_gym.policies.scripted_operator import Plan
-from bimanual_gym.policies.single_arm_plans import single_arm_plan_for
-from bimanual_gym.wrappers import HapticAssistance, SynergisticSingleArm
+from bimanual_gym.policies.haptic_operator import HapticOperator
 
 
 @dataclass(frozen=True)
@@ -32,38 +32,17 @@ class EpisodeResult:
     force_trace: np.ndarray
 
 
-@dataclass(frozen=True)
-class Strategy:
-    """How the operator drives the arms: an env wrapper and the matching plans (armband
-    tasks), or the haptic devices' simulated operator (``planner_for`` None)."""
-
-    name: str
-    wrap: Callable[[gym.Env], gym.Env]
-    planner_for: Callable[[Any], Callable[..., Plan]] | None
-    interface: str = "myo"  # which envs it applies to: "myo" (000) or "haptic" (003)
-
-
-STRATEGIES = {
-    "dual-arm": Strategy("dual-arm", lambda env: env, plan_for),  # 000 §III-A
-    "single-arm": Strategy("single-arm", SynergisticSingleArm, single_arm_plan_for),  # §III-B
-    "assisted": Strategy("assisted", HapticAssistance, None, "haptic"),  # 003 §IV-C, on
-    "unassisted": Strategy("unassisted", lambda env: env, None, "haptic"),  # 003, off
-}
-
-
 def default_strategy(env_id: str) -> str:
-    """dual-arm for the armband tasks, assisted for the haptic-device ones."""
-    from bimanual_gym.envs import HAPTIC_ENVS
-
-    return "assisted" if env_id.split("/")[-1].removesuffix("-v0") in HAPTIC_ENVS else "dual-arm"
+    """The env's family's first strategy (dual-arm for the armband tasks, assisted for the
+    haptic-device ones)."""
+    return family_of(env_id).default_strategy.name
 
 
 def scripted_operator(env: gym.Env, strategy_name: str, seed: int, params: Any = None):
-    """A simulated operator for one episode of ``env`` under the strategy."""
+    """A simulated operator for one episode of ``env`` under the strategy (its family's)."""
     chosen = strategy(strategy_name)
-    if chosen.interface == "haptic":
-        return HapticOperator(params or HapticOperatorParams(seed=seed))
-    return ScriptedOperator(params, seed=seed, planner=chosen.planner_for(env.unwrapped.task))
+    family = next(f for f in families() if f.name == chosen.family)
+    return family.scripted_operator(env, chosen, seed, params)
 
 
 def strategy(name: str) -> Strategy:
@@ -110,20 +89,17 @@ def run_episode(
 
 
 def make_env(
-    env_id: str, params: OperatorParams | None, strategy_name: str = "dual-arm", **make_kwargs
+    env_id: str, params: Any = None, strategy_name: str = "dual-arm", **make_kwargs
 ) -> gym.Env:
-    """The env with the interface calibrated for ``params``' subject (armbands), wrapped for
-    the strategy."""
+    """The env with what its family makes for ``params``' subject (the armbands calibrated
+    for it) unless the caller brings it, wrapped for the strategy."""
     chosen = strategy(strategy_name)
-    if chosen.interface != ("haptic" if default_strategy(env_id) == "assisted" else "myo"):
+    family = family_of(env_id)
+    if chosen.family != family.name:
         raise ValueError(f"strategy {strategy_name!r} does not apply to {env_id}")
-    if chosen.interface == "haptic":
-        return chosen.wrap(gym.make(env_id, **make_kwargs))
-    # The interface calibrated for the simulated subject, unless the caller brings one.
-    if "operator" not in make_kwargs:
-        make_kwargs["operator"] = ScriptedOperator(params, seed=0).myo_config()
-    env = gym.make(env_id, **make_kwargs)
-    return chosen.wrap(env)
+    for key, value in family.make_kwargs(params).items():
+        make_kwargs.setdefault(key, value)
+    return chosen.wrap(gym.make(env_id, **make_kwargs))
 
 
 def run_scripted(

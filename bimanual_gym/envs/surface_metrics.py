@@ -47,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bimanual_gym.geometry import rotvec_between, rpy_to_quat_wxyz
+from bimanual_gym.geometry import quat_dot_angle, quat_z_axis, rotvec_between, rpy_to_quat_wxyz
 
 # 003 §V: "the maximum time to carry out any task trial was set to t_max = 150 s".
 T_MAX_S = 150.0
@@ -148,8 +148,9 @@ def position_error(pos_m: np.ndarray, target_pos_m: np.ndarray) -> np.ndarray:
 
 def orientation_error(quat_wxyz: np.ndarray, target_quat_wxyz: np.ndarray) -> np.ndarray:
     """e_o(t) = arccos(2⟨q_d, q_w⟩² − 1) [rad], 003 eq. 18; ``quat_wxyz`` (N, 4) → (N,)."""
-    dot = np.asarray(quat_wxyz, dtype=float) @ np.asarray(target_quat_wxyz, dtype=float)
-    return np.arccos(np.clip(2.0 * dot * dot - 1.0, -1.0, 1.0))
+    q = np.asarray(quat_wxyz, dtype=float)
+    angle = quat_dot_angle(q, target_quat_wxyz)
+    return angle if q.ndim > 1 else np.float64(angle)
 
 
 def mean_normalized_error(
@@ -238,19 +239,8 @@ def alignment(board_quat_wxyz: np.ndarray, tool_quat_wxyz: np.ndarray) -> np.nda
 
 
 def _alignment(board_quat_wxyz: np.ndarray, tool_quat_wxyz: np.ndarray) -> float:
-    """z_board · z_tool, each z the third column of its quaternion's rotation matrix (the
-    homogeneous form, divided by |q|², so quaternions need not be exactly unit)."""
-
-    def z_axis(q: np.ndarray) -> tuple[float, float, float]:
-        w, x, y, z = (float(v) for v in q)
-        n2 = w * w + x * x + y * y + z * z
-        return (
-            2.0 * (x * z + w * y) / n2,
-            2.0 * (y * z - w * x) / n2,
-            (w * w - x * x - y * y + z * z) / n2,
-        )
-
-    b, t = z_axis(board_quat_wxyz), z_axis(tool_quat_wxyz)
+    """z_board · z_tool (003 eq. 28), each z its quaternion's frame z axis."""
+    b, t = quat_z_axis(board_quat_wxyz), quat_z_axis(tool_quat_wxyz)
     return b[0] * t[0] + b[1] * t[1] + b[2] * t[2]
 
 
@@ -521,8 +511,7 @@ class SurfaceMetrics:
         pos = [float(v) for v in pos_m]
         quat = np.array(quat_wxyz, dtype=float)
         self._e_p = math.dist(pos, self._target_pos_list)
-        dot = float(quat @ self._target_quat)
-        self._e_o = math.acos(min(1.0, max(-1.0, 2.0 * dot * dot - 1.0)))
+        self._e_o = quat_dot_angle(quat, self._target_quat)
         self._err_sum += 0.5 * self._e_p / c.ep0_m + 0.5 * self._e_o / c.eo0_rad
         if self._prev is not None:
             self._kinematics(t, pos, quat)

@@ -54,7 +54,7 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 
-from bimanual_gym.envs.whiteboard import ERASER_STANDOFF_M
+from bimanual_gym.envs.whiteboard_cell.scene import ERASER_STANDOFF_M
 from bimanual_gym.geometry import mat_to_quat, quat_to_mat, quat_wxyz_to_rpy
 from bimanual_gym.interface.haptic.channels import (
     BAXTER_HELD_JOINT,

@@ -59,6 +59,15 @@ def saturate(force: np.ndarray, max_norm: float) -> np.ndarray:
     return force * (max_norm / norm) if norm > max_norm else force
 
 
+def saturate_list(force: list[float], max_norm: float) -> list[float]:
+    """:func:`saturate` on plain floats (the per-step form; the same operations)."""
+    norm = math.hypot(*force)
+    if norm > max_norm:
+        k = max_norm / norm
+        return [f * k for f in force]
+    return force
+
+
 @dataclass(frozen=True)
 class FalconFieldConfig:
     """The field's gains, from 003 §V: ``k_position`` = 10 [N/m], ``k_orientation`` = 15
@@ -120,10 +129,12 @@ class FalconField:
             perpendicular[locked_axis] = 0.0
             point, attractor = perpendicular * command.rpy_rad, perpendicular * rpy_lock_rad
             k, d = c.k_orientation, c.d_orientation
+        if d == 0.0:  # 003 §V: plain floats (it runs every step), the same operations
+            error = [a - p for a, p in zip(attractor.tolist(), point.tolist(), strict=True)]
+            self._prev_error = np.array(error)
+            return np.array(saturate_list([k * e for e in error], c.max_force_n))
         error = attractor - point
-        rate = None
-        if d != 0.0:
-            prev = self._prev_error
-            rate = np.zeros(3) if prev is None else (error - prev) / self.sample_period_s
+        prev = self._prev_error
+        rate = np.zeros(3) if prev is None else (error - prev) / self.sample_period_s
         self._prev_error = error
         return saturate(attractive_force(point, attractor, k, d, rate), c.max_force_n)

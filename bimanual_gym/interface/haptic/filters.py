@@ -7,6 +7,7 @@ Bad input: a non-finite F/T force holds the rendered force and flags the sample.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 from bimanual_gym.interface.emg import butterworth2
 from bimanual_gym.interface.haptic._validate import check_nonneg, check_positive
 from bimanual_gym.interface.haptic.channels import OMNI_MAX_FORCE_N
-from bimanual_gym.interface.haptic.field import saturate
+from bimanual_gym.interface.haptic.field import saturate_list
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,9 @@ class ForceFeedback:
             raise ValueError(
                 f"force_cutoff_hz {cutoff_hz} must be below Nyquist ({0.5 * sample_rate_hz} Hz)"
             )
-        self._b, self._a = butterworth2("lowpass", cutoff_hz, sample_rate_hz)
+        b, a = butterworth2("lowpass", cutoff_hz, sample_rate_hz)
+        self._b = tuple(float(v) for v in b)
+        self._a = (float(a[1]), float(a[2]))
         self.scale = scale
         self.max_force_n = max_force_n
         self.reset()
@@ -64,8 +67,8 @@ class ForceFeedback:
         )
 
     def reset(self) -> None:
-        self._z1 = np.zeros(3)
-        self._z2 = np.zeros(3)
+        self._z1 = [0.0, 0.0, 0.0]
+        self._z2 = [0.0, 0.0, 0.0]
         self._rendered = np.zeros(3)
 
     def update(self, force_n: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -73,12 +76,17 @@ class ForceFeedback:
         x = np.asarray(force_n, dtype=float)
         if x.shape != (3,):
             raise ValueError(f"force_n must have shape (3,), got {x.shape}")
-        if not np.all(np.isfinite(x)):
+        xs = x.tolist()
+        if not all(map(math.isfinite, xs)):
             return self._rendered.copy(), True
+        # Plain floats per axis (it runs every step on a 3-vector): the same IEEE operations in
+        # the same order as the vector form y = b0 x + z1, z1 = b1 x − a1 y + z2,
+        # z2 = b2 x − a2 y.
         b0, b1, b2 = self._b
-        _, a1, a2 = self._a
-        y = b0 * x + self._z1
-        self._z1 = b1 * x - a1 * y + self._z2
-        self._z2 = b2 * x - a2 * y
-        self._rendered = saturate(self.scale * y, self.max_force_n)
+        a1, a2 = self._a
+        scale = self.scale
+        y = [b0 * xi + z1 for xi, z1 in zip(xs, self._z1, strict=True)]
+        self._z1 = [b1 * xi - a1 * yi + z2 for xi, yi, z2 in zip(xs, y, self._z2, strict=True)]
+        self._z2 = [b2 * xi - a2 * yi for xi, yi in zip(xs, y, strict=True)]
+        self._rendered = np.array(saturate_list([scale * yi for yi in y], self.max_force_n))
         return self._rendered.copy(), False
