@@ -140,7 +140,7 @@ def quat_dot_angle(a_wxyz: np.ndarray, b_wxyz: np.ndarray) -> np.ndarray | float
 def quat_z_axis(quat_wxyz: np.ndarray) -> tuple[float, float, float]:
     """The third column of a quaternion's rotation matrix (its frame's z axis), in the
     homogeneous form divided by |q|², so the quaternion need not be exactly unit."""
-    w, x, y, z = (float(v) for v in quat_wxyz)
+    w, x, y, z = np.asarray(quat_wxyz, dtype=float).tolist()
     n2 = w * w + x * x + y * y + z * z
     return (
         2.0 * (x * z + w * y) / n2,
@@ -160,7 +160,7 @@ def rpy_to_quat_wxyz(rpy_rad: np.ndarray) -> np.ndarray:
     the T1 target o_d = [φ_d θ_d ψ_d]; we read φ, θ, ψ as roll, pitch, yaw. The product
     q_z(ψ) ⊗ q_y(θ) ⊗ q_x(φ) written out (it runs every step).
     """
-    roll, pitch, yaw = (0.5 * float(a) for a in rpy_rad)
+    roll, pitch, yaw = (0.5 * a for a in np.asarray(rpy_rad, dtype=float).tolist())
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
@@ -181,7 +181,7 @@ def quat_wxyz_to_rpy(quat_wxyz: np.ndarray) -> np.ndarray:
     At pitch = ±π/2 (gimbal lock) roll is set to 0 and yaw carries the whole rotation about z.
     The rotation matrix entries it needs, written out from the (normalised) quaternion.
     """
-    w, x, y, z = (float(v) for v in quat_wxyz)
+    w, x, y, z = np.asarray(quat_wxyz, dtype=float).tolist()
     s = 2.0 / (w * w + x * x + y * y + z * z)
     r20 = s * (x * z - w * y)
     pitch = math.asin(max(-1.0, min(1.0, -r20)))

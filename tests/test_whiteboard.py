@@ -137,6 +137,11 @@ def test_board_detaches_above_the_magnet_limit_and_falls():
     env = gym.make(WIPE)
     env.reset(seed=0)
     u = env.unwrapped
+    board = u.model.body("board").id
+    model_before = (u.model.eq_active0.copy(), u.model.body_gravcomp.copy())
+    np.testing.assert_allclose(  # held: the board's weight carried, for Baxter's controller
+        u.data.xfrc_applied[board, :3], -u.model.body_subtreemass[board] * u.model.opt.gravity
+    )
     terminated, info = False, {}
     for d in np.linspace(0.0, 0.08, 40):
         _, _, terminated, _, info = press(env, d, 10)
@@ -148,6 +153,15 @@ def test_board_detaches_above_the_magnet_limit_and_falls():
     for _ in range(25):
         u.step(action())
     assert u.data.body("board").xpos[2] < z0 - 0.05  # no magnets, no gravity compensation
+    # The detachment is MuJoCo state only (data.eq_active, data.xfrc_applied), never the model;
+    # the next reset attaches the board again.
+    np.testing.assert_array_equal(u.model.eq_active0, model_before[0])
+    np.testing.assert_array_equal(u.model.body_gravcomp, model_before[1])
+    assert not u.data.eq_active[u.model.equality("magnets").id]
+    np.testing.assert_array_equal(u.data.xfrc_applied[board], 0.0)
+    env.reset(seed=0)
+    assert u.data.eq_active[u.model.equality("magnets").id]
+    assert u.data.xfrc_applied[board, 2] > 0.0
 
 
 # --- kinematic control -----------------------------------------------------------------------

@@ -508,7 +508,7 @@ class SurfaceMetrics:
             return  # past the trial window: only the duration and the cut interval count
         self.count += 1
         # Plain floats below: this runs every env step, on 3- and 4-vectors.
-        pos = [float(v) for v in pos_m]
+        pos = np.asarray(pos_m, dtype=float).tolist()
         quat = np.array(quat_wxyz, dtype=float)
         self._e_p = math.dist(pos, self._target_pos_list)
         self._e_o = quat_dot_angle(quat, self._target_quat)

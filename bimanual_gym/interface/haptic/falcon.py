@@ -159,7 +159,8 @@ class FalconInterface:
         """One device sample → (pose command, names of the channels that were dropouts)."""
         clean, faults = self.sanitize(channels)
         handle = clean[self._pos_slice]
-        deadman, pos_button, ori_button, gripper = clean[self._button_slice] >= BUTTON_PRESSED_AT
+        buttons = (clean[self._button_slice] >= BUTTON_PRESSED_AT).tolist()
+        deadman, pos_button, ori_button, gripper = buttons
         self._gripper = bool(gripper)
         if pos_button and not ori_button:
             self._set_mode(FalconMode.POSITION)

@@ -33,7 +33,7 @@ def predict_axis(displacement_m: np.ndarray, min_travel_m: float, dominance: flo
     map was anchored; the leader is accepted when |Δ_k| ≥ ``min_travel_m`` and |Δ_k| ≥
     ``dominance`` × the runner-up (see the module docstring; 003 §IV-C.1 names the method only).
     """
-    evidence = [abs(float(d)) for d in displacement_m]
+    evidence = [abs(d) for d in np.asarray(displacement_m, dtype=float).ravel().tolist()]
     if len(evidence) != 3:
         raise ValueError(f"displacement_m must have 3 components, got {len(evidence)}")
     order = sorted(range(3), key=evidence.__getitem__)  # stable: ties keep the lower axis first

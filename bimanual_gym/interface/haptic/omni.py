@@ -139,7 +139,7 @@ class OmniInterface:
     def update(self, channels: np.ndarray) -> tuple[OmniCommand, tuple[str, ...]]:
         """One device sample → (joint command, names of the channels that were dropouts)."""
         clean, faults = self.sanitize(channels)
-        deadman, gripper = clean[self._button_slice] >= BUTTON_PRESSED_AT
+        deadman, gripper = (clean[self._button_slice] >= BUTTON_PRESSED_AT).tolist()
         self._engaged = bool(deadman)
         self._gripper = bool(gripper)
         if self._engaged:
