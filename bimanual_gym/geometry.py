@@ -149,6 +149,11 @@ def quat_z_axis(quat_wxyz: np.ndarray) -> tuple[float, float, float]:
     )
 
 
+def wrap_to_pi(angle_rad: np.ndarray) -> np.ndarray:
+    """Angles [rad] wrapped to [−π, π) (elementwise)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
 # --- Euler angles (003 §III-A: Z-Y-X) ----------------------------------------------------------
 
 

@@ -27,6 +27,7 @@ from bimanual_gym.geometry import (
     rotvec_to_quat,
     rpy_to_quat_wxyz,
     skew,
+    wrap_to_pi,
 )
 
 N_RANDOM = 50
@@ -314,3 +315,12 @@ def test_quat_z_axis_is_the_matrix_third_column() -> None:
         np.testing.assert_allclose(
             quat_z_axis(q), quat_to_mat(q / np.linalg.norm(q))[:, 2], atol=1e-12
         )
+
+
+def test_wrap_to_pi() -> None:
+    angles = np.array([0.0, math.pi, -math.pi, 3.0 * math.pi / 2, -7.0, 7.0])
+    wrapped = wrap_to_pi(angles)
+    assert np.all(wrapped >= -math.pi) and np.all(wrapped < math.pi)
+    np.testing.assert_allclose(np.cos(wrapped), np.cos(angles), atol=1e-12)
+    np.testing.assert_allclose(np.sin(wrapped), np.sin(angles), atol=1e-12)
+    assert wrap_to_pi(np.array([0.25]))[0] == 0.25

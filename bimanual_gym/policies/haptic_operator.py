@@ -55,7 +55,7 @@ import mujoco
 import numpy as np
 
 from bimanual_gym.envs.whiteboard_cell.scene import ERASER_STANDOFF_M
-from bimanual_gym.geometry import mat_to_quat, quat_to_mat, quat_wxyz_to_rpy
+from bimanual_gym.geometry import mat_to_quat, quat_to_mat, quat_wxyz_to_rpy, wrap_to_pi
 from bimanual_gym.interface.haptic.channels import (
     BAXTER_HELD_JOINT,
     FALCON_WORKSPACE_M,
@@ -170,10 +170,6 @@ class _Noise:
         return self.x
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
 class HapticOperator:
     """Falcon + Omni operator for the whiteboard tasks (module docstring).
 
@@ -253,7 +249,7 @@ class _FalconHand:
         e_pos = e_pos + op.rng.normal(size=3) * (
             p.perception_pos_m + p.perception_rel * np.abs(e_pos)
         )
-        e_rpy = _wrap(self.target_rpy - quat_wxyz_to_rpy(quat))
+        e_rpy = wrap_to_pi(self.target_rpy - quat_wxyz_to_rpy(quat))
         # A rotation spread over several axes is hard to decompose by eye (003 §IV-C.1: users
         # "got confused and did not know how to compensate undesired rotations"): the error
         # off the largest axis blurs the judgement of every axis.

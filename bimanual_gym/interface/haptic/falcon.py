@@ -22,12 +22,11 @@ input: :mod:`~bimanual_gym.interface.haptic.dropouts`.
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from bimanual_gym.geometry import quat_wxyz_to_rpy, rpy_to_quat_wxyz
+from bimanual_gym.geometry import quat_wxyz_to_rpy, rpy_to_quat_wxyz, wrap_to_pi
 from bimanual_gym.interface.haptic._validate import check_vec3
 from bimanual_gym.interface.haptic.channels import (
     BUTTON_PRESSED_AT,
@@ -234,7 +233,7 @@ class FalconInterface:
                 handle = (np.asarray(pos_m, dtype=float) - self._b) / self._A
             else:
                 rpy = quat_wxyz_to_rpy(quat_wxyz)
-                rpy = self._rpy_cmd + (rpy - self._rpy_cmd + math.pi) % (2.0 * math.pi) - math.pi
+                rpy = self._rpy_cmd + wrap_to_pi(rpy - self._rpy_cmd)  # nearest the command
                 handle = (rpy - self._d) / self._C
             if np.max(np.abs(handle)) > FALCON_WORKSPACE_M:  # clutch
                 handle = np.zeros(3)
