@@ -315,9 +315,16 @@ def test_orientation_assistance_locks_to_one_axis():
     assert force[2] == 0.0 and force[0] < 0.0  # pulled back onto the z line, free along z
 
 
-def test_without_assistance_no_intention_is_predicted_or_observed():
+def test_without_assistance_no_intention_is_predicted_or_observed(monkeypatch):
     """The intention prediction is the assistance's: off, nothing of it runs or is observed,
     and the Falcon's command is eq. 12 unchanged."""
+    from bimanual_gym.interface.haptic import AxisLock, FalconField, ForceFeedback
+
+    def never(*args, **kwargs):
+        raise AssertionError("assistance computed without the assistance layer")
+
+    for cls, name in ((AxisLock, "update"), (FalconField, "force"), (ForceFeedback, "update")):
+        monkeypatch.setattr(cls, name, never)
     env = gym.make(POSE)
     env.reset(seed=0)
     names = env.unwrapped.observation_names
@@ -451,6 +458,32 @@ def test_whiteboard_session_replays_bit_exactly(tmp_path):
     for _ in range(80):
         obs, *_ = env.step(op.act(obs))
     env.close()
+    recorded, replayed = replay(tmp_path, 0)
+    for key in ("observation", "qpos", "qvel"):
+        np.testing.assert_array_equal(replayed[key], recorded[key])
+
+
+def test_assisted_session_with_configs_rebuilds_and_replays(tmp_path):
+    """The assistance's parameters are recorded with the wrapper and rebuilt on replay."""
+    from bimanual_gym.demos.recording import SessionRecorder, load_session, replay
+    from bimanual_gym.interface.haptic import FalconFieldConfig, IntentionConfig
+
+    assisted = HapticAssistance(
+        gym.make(POSE),
+        field=FalconFieldConfig(k_position=12.0),
+        intention=IntentionConfig(lock_command=True),
+    )
+    env = SessionRecorder(assisted, tmp_path)
+    obs, _ = env.reset(seed=1)
+    env.step(action(falcon((0, 0, 0), 1.0, 0.0, 1.0)))
+    for k in range(1, 30):
+        obs, *_ = env.step(action(falcon((0.0002 * k, 0.0, 0.001 * k), 1.0)))
+    assert named(env, obs, "assistance/falcon/locked_axis")[0] == 2.0
+    env.close()
+    layer = assisted.layer
+    assert layer.field.config.k_position == 12.0 and layer.lock.config.lock_command
+    (wrapper,) = load_session(tmp_path)["env"]["wrappers"]
+    assert set(wrapper["kwargs"]) == {"devices", "field", "intention"}
     recorded, replayed = replay(tmp_path, 0)
     for key in ("observation", "qpos", "qvel"):
         np.testing.assert_array_equal(replayed[key], recorded[key])
