@@ -14,7 +14,6 @@ from gymnasium.utils.env_checker import check_env
 from bimanual_gym.demos.recording import SessionRecorder, replay
 from bimanual_gym.demos.scripted import default_strategy, make_env, scripted_operator
 from bimanual_gym.envs.teleop_env import substep_counts
-from bimanual_gym.interface.haptic_devices import FalconConfig
 from bimanual_gym.policies import ScriptedOperator
 
 KINECT_PERIOD_S = 1.0 / 30.0  # 001's Kinect: 33.3 ms, not a whole number of 1 ms steps
@@ -45,8 +44,8 @@ def _second_rate_env(env_id: str) -> gym.Env:
             env_id,
             None,
             "assisted",
-            falcon=FalconConfig(sample_period_s=KINECT_PERIOD_S),
-            omni=whiteboard_omni_config(subtasks, sample_rate_hz=30.0),
+            omni=whiteboard_omni_config(subtasks),
+            sample_period_s=KINECT_PERIOD_S,
         )
     config = dataclasses.replace(
         ScriptedOperator(seed=0).myo_config(), sample_period_s=KINECT_PERIOD_S

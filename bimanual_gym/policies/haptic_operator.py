@@ -54,17 +54,16 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 
-from bimanual_gym.envs.whiteboard import ERASER_STANDOFF_M
-from bimanual_gym.geometry import mat_to_quat, quat_to_mat
-from bimanual_gym.interface.haptic_devices import (
+from bimanual_gym.envs.whiteboard_cell.scene import ERASER_STANDOFF_M
+from bimanual_gym.geometry import mat_to_quat, quat_to_mat, quat_wxyz_to_rpy, wrap_to_pi
+from bimanual_gym.interface.haptic.channels import (
     BAXTER_HELD_JOINT,
+    FALCON_WORKSPACE_M,
     OMNI_JOINT_RANGES_RAD,
-    quat_wxyz_to_rpy,
 )
 from bimanual_gym.robots.ik import solve_ik
 from bimanual_gym.trajectory import min_jerk
 
-FALCON_WORKSPACE_M = 0.0508  # Novint Falcon: a 4" cube about its centre (datasheet)
 FALCON_REACH_M = 0.045  # the handle's comfortably usable half-range
 REACH_S = 3.0  # the eraser's move from a parked arm to its stand-off
 MAX_DEPTH_M = 0.08  # how far past the board surface the operator ever means the eraser
@@ -171,10 +170,6 @@ class _Noise:
         return self.x
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
 class HapticOperator:
     """Falcon + Omni operator for the whiteboard tasks (module docstring).
 
@@ -254,7 +249,7 @@ class _FalconHand:
         e_pos = e_pos + op.rng.normal(size=3) * (
             p.perception_pos_m + p.perception_rel * np.abs(e_pos)
         )
-        e_rpy = _wrap(self.target_rpy - quat_wxyz_to_rpy(quat))
+        e_rpy = wrap_to_pi(self.target_rpy - quat_wxyz_to_rpy(quat))
         # A rotation spread over several axes is hard to decompose by eye (003 §IV-C.1: users
         # "got confused and did not know how to compensate undesired rotations"): the error
         # off the largest axis blurs the judgement of every axis.
