@@ -293,7 +293,9 @@ def test_direct_mappings_follow_a_declared_correspondence():
     with pytest.raises(KeyError, match="right"):
         IndependentDualArm(correspondence={"left": "arm_a"})(hands, {})
 
-    falcon = FalconCommand(np.zeros(3), np.zeros(3), unit, FalconMode.POSITION, True, False, None)
+    falcon = FalconCommand(
+        np.zeros(3), np.zeros(3), unit, FalconMode.POSITION, True, False, np.zeros(3), False
+    )
     omni = OmniCommand(np.zeros(7), True, False)
     # The reference type follows the command's type, whichever part the device is mapped to.
     refs = DirectDeviceMapping(correspondence={"left": "right", "right": "left"})(
