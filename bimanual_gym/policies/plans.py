@@ -1,22 +1,32 @@
 """Task plans of the scripted operator: keyframes of both hands, as a person would do the task.
 
-A plan is made once per episode from what the operator sees at the start (the box pose) and the
-subject's habits (squeeze depth, grip co-contraction); it is executed open loop.
+A plan is made once per episode from what the operator sees at the start (the box and goal
+positions, through :mod:`bimanual_gym.policies.perception`: ``scene`` maps the names of
+:data:`SCENE_NAMES` to the positions the operator saw) and the subject's habits (squeeze depth,
+grip co-contraction); it is executed open loop. Without a ``scene`` a plan uses the true
+positions from the task's observation: an oracle's plan (tests of the tasks use it).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
 from bimanual_gym.envs import workcell
-from bimanual_gym.envs.box_pick_place import BoxPickPlace
 from bimanual_gym.envs.workcell import PALMS_FACING
 from bimanual_gym.geometry import axis_angle_to_quat, quat_mul, rot_y
 from bimanual_gym.policies.human_model import OperatorParams
+from bimanual_gym.policies.perception import own_hand_poses, scene_truth
 from bimanual_gym.policies.scripted_operator import HandKey, Keyframe, Plan
+
+# What the box plans look at (names of the tasks' observation groups), and the height each is
+# known to rest at: the box's centre on the table (the subjects are told the box's size) and
+# the area drawn on the table (the goal's z is the box's resting height there).
+SCENE_NAMES = ("box/pos", "goal/pos")
+RESTING_Z = {"box/pos": workcell.BOX_REST_Z, "goal/pos": workcell.BOX_REST_Z}
+Scene = Mapping[str, np.ndarray]
 
 APPROACH_CLEARANCE_M = 0.06  # pads this far outside the box faces before closing in
 HOVER_M = 0.22  # approach from this far above the grasp height: pad edge clears the box top
@@ -26,6 +36,20 @@ LIFT_M = 0.17  # box bottom then clears the 8 cm obstacle with margin for pad sa
 GRASP_ABOVE_CENTER_M = 0.04
 
 
+def scene_or_truth(env, scene: Scene | None, name: str) -> np.ndarray:
+    """The position ``name`` as the operator saw it, or (no ``scene``: an oracle) the truth."""
+    if scene is not None:
+        return np.asarray(scene[name], float).copy()
+    return scene_truth(env, [name])[name]
+
+
+def home_keys(env, params: OperatorParams) -> dict[str, HandKey]:
+    """The hands where they start (proprioception), relaxed."""
+    return {
+        s: HandKey(*pose, params.relaxed_cocontraction) for s, pose in own_hand_poses(env).items()
+    }
+
+
 def _pair(left: np.ndarray, right: np.ndarray, c: float) -> dict[str, HandKey]:
     return {
         "left": HandKey(left, PALMS_FACING["left"], c),
@@ -33,12 +57,11 @@ def _pair(left: np.ndarray, right: np.ndarray, c: float) -> dict[str, HandKey]:
     }
 
 
-def plan_box_pick_place(env, params: OperatorParams) -> Plan:
+def plan_box_pick_place(env, params: OperatorParams, scene: Scene | None = None) -> Plan:
     """Reach around the box, squeeze, lift over the obstacle, carry, place, release, retreat."""
-    task: BoxPickPlace = env.task
     grasp = np.array([0.0, 0.0, GRASP_ABOVE_CENTER_M])
-    box = env.data.qpos[task.box.qpos][:3] + grasp
-    goal = task.goal_pos + grasp
+    box = scene_or_truth(env, scene, "box/pos") + grasp
+    goal = scene_or_truth(env, scene, "goal/pos") + grasp
     half = workcell.BOX_SIDE_M / 2
     y_open = half + APPROACH_CLEARANCE_M
     y_closed = half - params.squeeze_depth_m
@@ -50,7 +73,7 @@ def plan_box_pick_place(env, params: OperatorParams) -> Plan:
         offset = np.array([0.0, half_width, 0.0])
         return center + offset, center - offset
 
-    home = {s: HandKey(*task.home_hand_poses[s], relaxed) for s in ("left", "right")}
+    home = home_keys(env, params)
     keys = [
         Keyframe(1.6, _pair(*around(box + up, y_open), relaxed)),
         Keyframe(1.2, _pair(*around(box, y_open), relaxed)),
@@ -91,20 +114,23 @@ def _turned_pair(
 
 
 def plan_box_turns(
-    env, params: OperatorParams, turns: Sequence[tuple[float, float]], place_angle_rad: float
+    env,
+    params: OperatorParams,
+    turns: Sequence[tuple[float, float]],
+    place_angle_rad: float,
+    scene: Scene | None = None,
 ) -> Plan:
     """Reach around the box, squeeze at its centre, lift, turn the hands through ``turns``
     ((angle about world y [rad], duration [s]) keyframes), lower at ``place_angle_rad``,
     release (still turned), retreat upwards."""
-    task = env.task
-    box = env.data.qpos[task.box.qpos][:3].copy()
+    box = scene_or_truth(env, scene, "box/pos")
     half = workcell.BOX_SIDE_M / 2
     y_open = half + APPROACH_CLEARANCE_M
     y_closed = half - params.squeeze_depth_m
     up = np.array([0.0, 0.0, HOVER_M])
     lifted = box + np.array([0.0, 0.0, TURN_LIFT_M])
     relaxed, grip = params.relaxed_cocontraction, params.grasp_cocontraction
-    home = {s: HandKey(*task.home_hand_poses[s], relaxed) for s in ("left", "right")}
+    home = home_keys(env, params)
     keys = [
         Keyframe(1.6, _turned_pair(box + up, y_open, 0.0, relaxed)),
         Keyframe(1.2, _turned_pair(box, y_open, 0.0, relaxed)),
@@ -122,14 +148,14 @@ def plan_box_turns(
     return Plan(home, keys)
 
 
-def plan_box_rotate(env, params: OperatorParams) -> Plan:
+def plan_box_rotate(env, params: OperatorParams, scene: Scene | None = None) -> Plan:
     """000 §IV-B.2 with both hands: grasp, lift, turn both wrists 90° about the grasp axis in
     sync (+90° about world y: fingers end pointing down), set the box down turned, release."""
     quarter = math.radians(90.0)
-    return plan_box_turns(env, params, [(quarter, 2.5), (quarter, 0.4)], quarter)
+    return plan_box_turns(env, params, [(quarter, 2.5), (quarter, 0.4)], quarter, scene)
 
 
-def plan_box_tilt(env, params: OperatorParams) -> Plan:
+def plan_box_tilt(env, params: OperatorParams, scene: Scene | None = None) -> Plan:
     """000 §IV-B.3 with both hands: grasp, lift, tilt 50° clockwise, 50° counter-clockwise,
     level again, put the box back where it was, release."""
     return plan_box_turns(
@@ -137,6 +163,7 @@ def plan_box_tilt(env, params: OperatorParams) -> Plan:
         params,
         [(-TILT_RAD, 1.6), (-TILT_RAD, 0.3), (TILT_RAD, 2.6), (TILT_RAD, 0.3), (0.0, 1.6)],
         0.0,
+        scene,
     )
 
 

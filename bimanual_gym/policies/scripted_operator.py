@@ -2,9 +2,17 @@
 
 Per env step: the plan's desired hand poses (minimum-jerk between keyframes, Flash & Hogan 1985;
 the profile 001 eq. 16 also uses) → the subject's motor noise → human-arm inverse kinematics →
-segment orientations → IMU quaternions (mounting, noise, heading drift); the plan's
+segment orientations → IMU quaternions (mounting, noise, heading drift); the hands' separation
+drift along the axis joining them (bimanual coordination, :mod:`.human_model`); the plan's
 co-contraction and gestures → muscle activations → raw 200 Hz Myo samples → the armband's own
 filtering and rectification (:class:`EmgFrontEnd`) → the envelopes in the action.
+
+What the operator knows of the scene comes from :mod:`bimanual_gym.policies.perception`: at
+``reset`` it glances at the task's objects (box, goal area) through its :class:`Vision` and
+plans from what it saw; its hands start where they are (proprioception). One thing remains
+knowledge rather than perception: the single-arm plans hold the closing gesture for as long as
+the pads take to close at 000's α (the trained operator knows the interface's speed), instead
+of watching the gap.
 """
 
 from __future__ import annotations
@@ -26,6 +34,7 @@ from bimanual_gym.interface.emg import (
 from bimanual_gym.interface.gestures import Gesture
 from bimanual_gym.interface.myo_armbands import ArmCalibration, MyoConfig, myo_layout
 from bimanual_gym.policies.human_model import N_EMG, OperatorParams
+from bimanual_gym.policies.perception import Vision, glance
 from bimanual_gym.trajectory import min_jerk
 
 
@@ -160,14 +169,22 @@ class ScriptedOperator:
     # -- the session -----------------------------------------------------------------------------
     def reset(self, env, plan: Plan | None = None) -> None:
         """Look at the scene and plan the task (``plan`` overrides the planner)."""
-        from bimanual_gym.policies.plans import plan_for
+        from bimanual_gym.policies.plans import RESTING_Z, SCENE_NAMES, plan_for
 
         self.dt = env.dt
-        self.plan = (
-            plan if plan is not None else (self.planner or plan_for(env.task))(env, self.params)
-        )
+        self.vision = Vision(self.params.vision, self.rng)
+        if plan is None:
+            names = [
+                n for n in SCENE_NAMES if n in {g.name for g in env.task.observation_layout.groups}
+            ]
+            self.scene = glance(env, self.vision, names, RESTING_Z)
+            plan = (self.planner or plan_for(env.task))(env, self.params, self.scene)
+        self.plan = plan
         self.t = 0.0
         self._noise = {side: np.zeros(3) for side in SIDES}
+        # The separation error starts from its stationary distribution: the subject's hands are
+        # not exactly matched at the start either.
+        self._separation = self.params.separation_sd_m * float(self.rng.standard_normal())
         self._front_end.reset()
         self._shoulders = {s: self.params.anthropometry.shoulder_pos(s) for s in SIDES}
 
@@ -192,6 +209,15 @@ class ScriptedOperator:
         action = np.empty(self.layout.size)
         alpha = np.exp(-self.dt / p.noise_correlation_s)
         yaw = axis_angle_to_quat(np.array([0.0, 0.0, 1.0]), p.imu_yaw_drift_rad_per_s * self.t)
+        beta = np.exp(-self.dt / p.separation_correlation_s)
+        self._separation = beta * self._separation + np.sqrt(1 - beta**2) * (
+            p.separation_sd_m * float(self.rng.standard_normal())
+        )
+        # Positive error: the hands further apart than planned, half each along their axis.
+        axis = hands["left"].pos - hands["right"].pos
+        norm = float(np.linalg.norm(axis))
+        axis = axis / norm if norm > 1e-6 else np.array([0.0, 1.0, 0.0])
+        apart = {"left": 0.5 * self._separation * axis, "right": -0.5 * self._separation * axis}
         activations = []
         for side in SIDES:
             key = hands[side]
@@ -200,7 +226,7 @@ class ScriptedOperator:
                 self.rng.standard_normal(3)
             )
             segments = arm_segments_from_hand(
-                key.pos + self._noise[side],
+                key.pos + self._noise[side] + apart[side],
                 key.quat_wxyz,
                 self._shoulders[side],
                 p.anthropometry,

@@ -26,6 +26,9 @@ from bimanual_gym.policies.plans import (
     LIFT_M,
     TILT_RAD,
     TURN_LIFT_M,
+    Scene,
+    home_keys,
+    scene_or_truth,
 )
 from bimanual_gym.policies.scripted_operator import HandKey, Keyframe, Plan
 from bimanual_gym.wrappers.synergistic import SynergisticConfig
@@ -42,10 +45,9 @@ class SingleArmPlan:
     def __init__(self, env, params: OperatorParams, config: SynergisticConfig | None = None):
         self.config = config or SynergisticConfig()
         self.params = params
-        home = env.task.home_hand_poses
-        self.home = {s: HandKey(*home[s], params.relaxed_cocontraction) for s in home}
+        self.home = home_keys(env, params)
         # eq. 10 at the switch: the world offset from the right hand to Ψ_v, and l_o(t_s).
-        self.offset = (home["left"][0] - home["right"][0]) / 2.0
+        self.offset = (self.home["left"].pos - self.home["right"].pos) / 2.0
         self.l_o = float(np.linalg.norm(self.offset))
         self.keys: list[Keyframe] = []
         self._right = self.home["right"]
@@ -92,12 +94,11 @@ class SingleArmPlan:
         return Plan(self.home, self.keys)
 
 
-def plan_box_pick_place_single_arm(env, params: OperatorParams) -> Plan:
+def plan_box_pick_place_single_arm(env, params: OperatorParams, scene: Scene | None = None) -> Plan:
     """Switch, bring Ψ_v around the box, close, lift over the obstacle, carry, place, open."""
-    task = env.task
     grasp = np.array([0.0, 0.0, GRASP_ABOVE_CENTER_M])
-    box = env.data.qpos[task.box.qpos][:3] + grasp
-    goal = task.goal_pos + grasp
+    box = scene_or_truth(env, scene, "box/pos") + grasp
+    goal = scene_or_truth(env, scene, "goal/pos") + grasp
     up, lift = np.array([0.0, 0.0, HOVER_M]), np.array([0.0, 0.0, LIFT_M])
     half = workcell.BOX_SIDE_M / 2
     relaxed, grip = params.relaxed_cocontraction, params.grasp_cocontraction
@@ -119,12 +120,16 @@ def plan_box_pick_place_single_arm(env, params: OperatorParams) -> Plan:
 
 
 def plan_box_turns_single_arm(
-    env, params: OperatorParams, turns: Sequence[tuple[float, float]], place_angle_rad: float
+    env,
+    params: OperatorParams,
+    turns: Sequence[tuple[float, float]],
+    place_angle_rad: float,
+    scene: Scene | None = None,
 ) -> Plan:
     """Switch, bring Ψ_v to the box centre, close, lift, turn the right hand about its palm
     normal (world y: Ψ_v and both end effectors turn with it, eq. 9-12) through ``turns``
     ((angle [rad], duration [s]) keyframes), set down at ``place_angle_rad``, open, retreat."""
-    box = env.data.qpos[env.task.box.qpos][:3].copy()
+    box = scene_or_truth(env, scene, "box/pos")
     half = workcell.BOX_SIDE_M / 2
     up, lifted = np.array([0.0, 0.0, HOVER_M]), box + np.array([0.0, 0.0, TURN_LIFT_M])
     relaxed, grip = params.relaxed_cocontraction, params.grasp_cocontraction
@@ -146,19 +151,20 @@ def plan_box_turns_single_arm(
     return p.plan()
 
 
-def plan_box_rotate_single_arm(env, params: OperatorParams) -> Plan:
+def plan_box_rotate_single_arm(env, params: OperatorParams, scene: Scene | None = None) -> Plan:
     """000 §IV-B.2 with one arm: the right wrist turns 90° and the box turns with Ψ_v."""
     quarter = math.radians(90.0)
-    return plan_box_turns_single_arm(env, params, [(quarter, 2.5), (quarter, 0.4)], quarter)
+    return plan_box_turns_single_arm(env, params, [(quarter, 2.5), (quarter, 0.4)], quarter, scene)
 
 
-def plan_box_tilt_single_arm(env, params: OperatorParams) -> Plan:
+def plan_box_tilt_single_arm(env, params: OperatorParams, scene: Scene | None = None) -> Plan:
     """000 §IV-B.3 with one arm: tilt 50° one way, 50° the other, level, put back."""
     return plan_box_turns_single_arm(
         env,
         params,
         [(-TILT_RAD, 1.6), (-TILT_RAD, 0.3), (TILT_RAD, 2.6), (TILT_RAD, 0.3), (0.0, 1.6)],
         0.0,
+        scene,
     )
 
 
