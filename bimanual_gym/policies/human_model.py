@@ -28,7 +28,8 @@ Sources of the default values (typical adults, not fitted to 000's five subjects
   (Wann & Ibrahim 1992, *Does limb proprioception drift?*, Exp. Brain Res. 91:162; Brown,
   Rosenbaum & Sainburg 2003, *Limb position drift*, J. Neurophysiol. 90:3105); the error is an
   Ornstein-Uhlenbeck process with a 10 s correlation time (our choice within that range). It
-  is in every hand movement of the subject; it matters where the task depends on the hands'
+  acts while the hands grip (in free space the operator sees the pads and corrects the gap:
+  our choice), whatever the strategy; it matters where the task depends on the hands'
   separation: the dual-arm squeeze (000 §III-A), not the single-arm strategy, where the robot
   holds the distance between the end effectors (000 eq. 13-14) and the left hand rests.
 * vision: :class:`bimanual_gym.policies.perception.VisionParams` (sources there).

@@ -213,11 +213,22 @@ class ScriptedOperator:
         self._separation = beta * self._separation + np.sqrt(1 - beta**2) * (
             p.separation_sd_m * float(self.rng.standard_normal())
         )
-        # Positive error: the hands further apart than planned, half each along their axis.
+        # Positive error: the hands further apart than planned, half each along their axis. It
+        # acts while the hands grip (000 has no force feedback and the box hides how deep the
+        # pads press); in free space the operator sees the pads and their gap and corrects it
+        # (our choice: weighted by how far the planned co-contraction is from relaxed to grip).
         axis = hands["left"].pos - hands["right"].pos
         norm = float(np.linalg.norm(axis))
         axis = axis / norm if norm > 1e-6 else np.array([0.0, 1.0, 0.0])
-        apart = {"left": 0.5 * self._separation * axis, "right": -0.5 * self._separation * axis}
+        span = max(p.grasp_cocontraction - p.relaxed_cocontraction, 1e-6)
+        gripping = np.mean(
+            [
+                np.clip((hands[s].cocontraction - p.relaxed_cocontraction) / span, 0.0, 1.0)
+                for s in SIDES
+            ]
+        )
+        error = gripping * self._separation
+        apart = {"left": 0.5 * error * axis, "right": -0.5 * error * axis}
         activations = []
         for side in SIDES:
             key = hands[side]
