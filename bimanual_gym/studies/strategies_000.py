@@ -20,10 +20,12 @@ dual-arm.
 
 from __future__ import annotations
 
+import ast
 import csv
+import math
 import sys
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +34,8 @@ import bimanual_gym
 from bimanual_gym._extras import require
 from bimanual_gym.demos.scripted import make_env, run_episode, strategy
 from bimanual_gym.policies import OperatorParams, ScriptedOperator, sample_population
+from bimanual_gym.policies.human_model import PARAMETER_SOURCES, scaled
+from bimanual_gym.studies.stats import mean_ci, paired_t
 
 BUDGET_S = 120.0  # "in a period of 2 minutes", 000 §IV-B
 TASKS = ("BoxPickPlace", "BoxRotate", "BoxTilt")
@@ -44,6 +48,22 @@ PAPER_FINDINGS = {  # 000 §V on Fig. 6(a): the better strategy per task
 
 
 @dataclass(frozen=True)
+class Repetition:
+    """One repetition of a block: its episode seed, outcome, the subject's whole cycle [s] and
+    the pads' normal contact force while both hold the box [N, N^2]."""
+
+    subject: int
+    task: str
+    strategy: str
+    seed: int
+    success: bool
+    failure: str  # "" on success; the task's failure, or "incomplete"
+    cycle_s: float
+    force_mean: dict[str, float] = field(default_factory=dict)
+    force_var: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class Block:
     """One subject, one task, one strategy: 2 minutes of repetitions."""
 
@@ -53,13 +73,36 @@ class Block:
     n_s: int
     attempts: int
     failures: dict[str, int] = field(default_factory=dict)
-    # Normal contact force during manipulation, averaged over the successful repetitions [N, N^2].
+    # Normal contact force during manipulation, averaged over the successful repetitions [N, N^2]
+    # (0 when none succeeded).
     force_mean: dict[str, float] = field(default_factory=dict)
     force_var: dict[str, float] = field(default_factory=dict)
+    repetitions: tuple[Repetition, ...] = field(default=(), compare=False, repr=False)
+
+
+BLOCK_COLUMNS = tuple(f.name for f in fields(Block) if f.name != "repetitions")
 
 
 def env_id(task: str) -> str:
     return f"{bimanual_gym.envs.NAMESPACE}/{task}-v0"
+
+
+def run_repetition(env, subject: int, params: OperatorParams, strategy_name: str, seed: int):
+    """One seeded repetition on ``env`` (made by ``make_env`` for ``strategy_name``)."""
+    planner = strategy(strategy_name).planner_for(env.unwrapped.task)
+    result = run_episode(env, ScriptedOperator(params, seed=seed, planner=planner), seed)
+    sides = env.unwrapped.sides
+    return Repetition(
+        subject=subject,
+        task=env.unwrapped.task.name,
+        strategy=strategy_name,
+        seed=seed,
+        success=result.success,
+        failure="" if result.success else (result.failure or "incomplete"),
+        cycle_s=float(result.cycle_s),
+        force_mean={s: float(result.metrics[f"{s}/normal_force_mean"]) for s in sides},
+        force_var={s: float(result.metrics[f"{s}/normal_force_var"]) for s in sides},
+    )
 
 
 def run_block(
@@ -72,25 +115,24 @@ def run_block(
 ) -> Block:
     """Repetitions back to back until the 2-minute budget is used (module docstring)."""
     env = make_env(env_id(task), params, strategy_name)
-    planner = strategy(strategy_name).planner_for(env.unwrapped.task)
     used, n_s, attempts, failures = 0.0, 0, 0, {}
     means: dict[str, list[float]] = {s: [] for s in env.unwrapped.sides}
     variances: dict[str, list[float]] = {s: [] for s in env.unwrapped.sides}
+    repetitions = []
     while used < budget_s:
-        seed = first_seed + attempts
-        result = run_episode(env, ScriptedOperator(params, seed=seed, planner=planner), seed)
-        if used + result.cycle_s > budget_s:  # this repetition would not finish in 2 minutes
+        rep = run_repetition(env, subject, params, strategy_name, first_seed + attempts)
+        if used + rep.cycle_s > budget_s:  # this repetition would not finish in 2 minutes
             break
+        repetitions.append(rep)
         attempts += 1
-        used += result.cycle_s
-        if result.success:
+        used += rep.cycle_s
+        if rep.success:
             n_s += 1
             for side in means:
-                means[side].append(result.metrics[f"{side}/normal_force_mean"])
-                variances[side].append(result.metrics[f"{side}/normal_force_var"])
+                means[side].append(rep.force_mean[side])
+                variances[side].append(rep.force_var[side])
         else:
-            kind = result.failure or "incomplete"
-            failures[kind] = failures.get(kind, 0) + 1
+            failures[rep.failure] = failures.get(rep.failure, 0) + 1
     env.close()
     return Block(
         subject=subject,
@@ -101,6 +143,7 @@ def run_block(
         failures=failures,
         force_mean={s: float(np.mean(v)) if v else 0.0 for s, v in means.items()},
         force_var={s: float(np.mean(v)) if v else 0.0 for s, v in variances.items()},
+        repetitions=tuple(repetitions),
     )
 
 
@@ -132,8 +175,16 @@ def run_study(
     return subjects, blocks
 
 
+def _pooled_force(block: Block, key: str) -> float:
+    """A block's force statistic ``key`` (force_mean or force_var) averaged over the pads."""
+    values = getattr(block, key)
+    return float(np.mean(list(values.values())))
+
+
 def summary(blocks: Sequence[Block]) -> list[dict]:
-    """Per task and strategy: n_s mean and std across subjects, force mean and variance."""
+    """Per task and strategy: n_s across subjects (mean, sd, 95 % t interval), the repetitions
+    and their success rate, and each pad's force mean and variance (mean and 95 % interval
+    over the subjects with at least one success)."""
     rows = []
     for task in dict.fromkeys(b.task for b in blocks):
         for name in dict.fromkeys(b.strategy for b in blocks):
@@ -141,46 +192,138 @@ def summary(blocks: Sequence[Block]) -> list[dict]:
             if not group:
                 continue
             ns = np.array([b.n_s for b in group], dtype=float)
+            held = [b for b in group if b.n_s > 0]
             sides = list(group[0].force_mean)
-            rows.append(
-                {
-                    "task": task,
-                    "strategy": name,
-                    "n_s_mean": float(ns.mean()),
-                    "n_s_std": float(ns.std(ddof=1)) if ns.size > 1 else 0.0,
-                    "attempts": int(sum(b.attempts for b in group)),
-                    **{
-                        f"{s}_force_mean": float(np.mean([b.force_mean[s] for b in group]))
-                        for s in sides
-                    },
-                    **{
-                        f"{s}_force_var": float(np.mean([b.force_var[s] for b in group]))
-                        for s in sides
-                    },
-                }
-            )
+            attempts = int(sum(b.attempts for b in group))
+            failures: dict[str, int] = {}
+            for b in group:
+                for kind, n in b.failures.items():
+                    failures[kind] = failures.get(kind, 0) + n
+            row = {
+                "task": task,
+                "strategy": name,
+                "n_s_mean": float(ns.mean()),
+                "n_s_std": float(ns.std(ddof=1)) if ns.size > 1 else 0.0,
+                "n_s_ci": mean_ci(ns),
+                "attempts": attempts,
+                "success_rate": float(ns.sum() / attempts) if attempts else math.nan,
+                "failures": dict(sorted(failures.items())),
+            }
+            for s in sides:
+                for key in ("force_mean", "force_var"):
+                    ci = mean_ci([getattr(b, key)[s] for b in held])
+                    row[f"{s}_{key}"] = ci.mean
+                    row[f"{s}_{key}_ci"] = ci
+            rows.append(row)
     return rows
 
 
-def comparison_markdown(rows: Sequence[dict]) -> str:
-    """The summary beside 000's findings."""
+def strategy_differences(blocks: Sequence[Block]) -> list[dict]:
+    """Per task, dual-arm minus single-arm over the same subjects (paired t tests): n_s, and
+    the pads' force mean and variance (averaged over the two pads; subjects with a success in
+    both strategies)."""
+    out = []
+    for task in dict.fromkeys(b.task for b in blocks):
+        by = {(b.strategy, b.subject): b for b in blocks if b.task == task}
+        subjects = sorted(
+            {s for (name, s) in by if name == "dual-arm"}
+            & {s for (name, s) in by if name == "single-arm"}
+        )
+        if not subjects:
+            continue
+        dual = [by["dual-arm", s] for s in subjects]
+        single = [by["single-arm", s] for s in subjects]
+        held = [(d, s) for d, s in zip(dual, single, strict=True) if d.n_s and s.n_s]
+        row = {
+            "task": task,
+            "n_subjects": len(subjects),
+            "n_s": paired_t([b.n_s for b in dual], [b.n_s for b in single]),
+        }
+        for key in ("force_mean", "force_var"):
+            row[key] = paired_t(
+                [_pooled_force(d, key) for d, _ in held], [_pooled_force(s, key) for _, s in held]
+            )
+        out.append(row)
+    return out
+
+
+def _p(value: float) -> str:
+    return "–" if math.isnan(value) else f"{value:.3f}"
+
+
+def comparison_markdown(rows: Sequence[dict], differences: Sequence[dict] = ()) -> str:
+    """The summary, the paired differences and 000's findings beside the simulation's."""
     lines = [
-        "| task | strategy | n_s (mean ± sd) | attempts | left F mean / var [N, N²] | "
-        "right F mean / var [N, N²] |",
-        "|---|---|---|---|---|---|",
+        "| task | strategy | n_s mean [95 % CI] (sd) | repetitions (success %) | failures | "
+        "left F mean / var [N, N²] | right F mean / var [N, N²] |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        fails = ", ".join(f"{k} {n}" for k, n in r["failures"].items()) or "–"
         lines.append(
-            f"| {r['task']} | {r['strategy']} | {r['n_s_mean']:.1f} ± {r['n_s_std']:.1f} | "
-            f"{r['attempts']} | {r['left_force_mean']:.1f} / {r['left_force_var']:.1f} | "
-            f"{r['right_force_mean']:.1f} / {r['right_force_var']:.1f} |"
+            f"| {r['task']} | {r['strategy']} | {r['n_s_ci']} ({r['n_s_std']:.1f}) | "
+            f"{r['attempts']} ({100 * r['success_rate']:.0f} %) | {fails} | "
+            f"{r['left_force_mean_ci']} / {r['left_force_var_ci']} | "
+            f"{r['right_force_mean_ci']} / {r['right_force_var_ci']} |"
         )
+    if differences:
+        lines += [
+            "",
+            "Dual-arm minus single-arm, paired over subjects (mean [95 % CI], two-sided p of the "
+            "paired t test; forces averaged over the two pads):",
+            "",
+            "| task | subjects | Δ n_s | p | Δ F mean [N] | p | Δ F var [N²] | p |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for d in differences:
+            lines.append(
+                f"| {d['task']} | {d['n_subjects']} | {d['n_s'].difference} | {_p(d['n_s'].p)} | "
+                f"{d['force_mean'].difference} | {_p(d['force_mean'].p)} | "
+                f"{d['force_var'].difference} | {_p(d['force_var'].p)} |"
+            )
     lines += ["", "| task | better in 000 (Fig. 6a) | better here |", "|---|---|---|"]
     for task in dict.fromkeys(r["task"] for r in rows):
         by = {r["strategy"]: r["n_s_mean"] for r in rows if r["task"] == task}
         here = max(by, key=by.get) if len(set(by.values())) > 1 else "tie"
         lines.append(f"| {task} | {PAPER_FINDINGS.get(task, '?')} | {here} |")
     return "\n".join(lines)
+
+
+def read_blocks(path: Path) -> list[Block]:
+    """The blocks of a ``blocks.csv`` written by :func:`write_outputs` (without repetitions)."""
+    with Path(path).open(newline="") as f:
+        return [
+            Block(
+                subject=int(r["subject"]),
+                task=r["task"],
+                strategy=r["strategy"],
+                n_s=int(r["n_s"]),
+                attempts=int(r["attempts"]),
+                failures=ast.literal_eval(r["failures"]),
+                force_mean=ast.literal_eval(r["force_mean"]),
+                force_var=ast.literal_eval(r["force_var"]),
+            )
+            for r in csv.DictReader(f)
+        ]
+
+
+def read_repetitions(path: Path) -> list[Repetition]:
+    """The repetitions of a ``repetitions.csv`` written by :func:`write_outputs`."""
+    with Path(path).open(newline="") as f:
+        return [
+            Repetition(
+                subject=int(r["subject"]),
+                task=r["task"],
+                strategy=r["strategy"],
+                seed=int(r["seed"]),
+                success=r["success"] == "True",
+                failure=r["failure"],
+                cycle_s=float(r["cycle_s"]),
+                force_mean=ast.literal_eval(r["force_mean"]),
+                force_var=ast.literal_eval(r["force_var"]),
+            )
+            for r in csv.DictReader(f)
+        ]
 
 
 def force_traces(task: str, params: OperatorParams, seed: int = 0) -> dict[str, np.ndarray]:
@@ -198,7 +341,8 @@ def force_traces(task: str, params: OperatorParams, seed: int = 0) -> dict[str, 
 
 
 def plot_bars(rows: Sequence[dict], path: Path) -> Path:
-    """000 Fig. 6(a) style: mean n_s ± sd per task, dual-arm blue, single-arm orange."""
+    """000 Fig. 6(a) style: mean n_s and its 95 % interval per task, dual-arm blue, single-arm
+    orange."""
     plt = require("matplotlib.pyplot", "viz")
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     colors = {"dual-arm": "tab:blue", "single-arm": "tab:orange"}
@@ -213,14 +357,17 @@ def plot_bars(rows: Sequence[dict], path: Path) -> Path:
             x,
             [v["n_s_mean"] if v else 0 for v in vals],
             width,
-            yerr=[v["n_s_std"] if v else 0 for v in vals],
+            yerr=[
+                [v["n_s_mean"] - v["n_s_ci"].low if v and v["n_s_ci"].n > 1 else 0 for v in vals],
+                [v["n_s_ci"].high - v["n_s_mean"] if v and v["n_s_ci"].n > 1 else 0 for v in vals],
+            ],
             capsize=4,
             color=colors[name],
             label=name,
         )
     ax.set_xticks(np.arange(len(tasks)), tasks)
     ax.set_ylabel("n_s in 2 min (simulated)")
-    ax.set_title("Successful repetitions, mean ± sd over subjects (cf. 000 Fig. 6a)")
+    ax.set_title("Successful repetitions, mean and 95 % CI over subjects (cf. 000 Fig. 6a)")
     ax.legend()
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -252,20 +399,121 @@ def plot_force_traces(traces: dict[str, np.ndarray], task: str, path: Path) -> P
 def write_outputs(
     subjects: Sequence[OperatorParams], blocks: Sequence[Block], out: Path, trace_task: str
 ) -> dict[str, Path]:
-    """Table (Markdown + CSV), Fig. 6(a)- and Fig. 7-style PNGs."""
+    """Table (Markdown), every block and every repetition (CSV), Fig. 6(a)- and Fig. 7-style
+    PNGs."""
     out.mkdir(parents=True, exist_ok=True)
-    rows = summary(blocks)
     table = out / "summary.md"
-    table.write_text(comparison_markdown(rows) + "\n")
+    table.write_text(comparison_markdown(summary(blocks), strategy_differences(blocks)) + "\n")
     with (out / "blocks.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(asdict(blocks[0])))
+        writer = csv.DictWriter(f, fieldnames=list(BLOCK_COLUMNS))
         writer.writeheader()
         for b in blocks:
-            writer.writerow(asdict(b))
+            writer.writerow({k: v for k, v in asdict(b).items() if k in BLOCK_COLUMNS})
+    with (out / "repetitions.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=[x.name for x in fields(Repetition)])
+        writer.writeheader()
+        for b in blocks:
+            for rep in b.repetitions:
+                writer.writerow(asdict(rep))
     traces = force_traces(trace_task, subjects[0])
     return {
         "summary": table,
         "blocks": out / "blocks.csv",
-        "bars": plot_bars(rows, out / "fig6a_n_s.png"),
+        "repetitions": out / "repetitions.csv",
+        "bars": plot_bars(summary(blocks), out / "fig6a_n_s.png"),
         "forces": plot_force_traces(traces, trace_task, out / "fig7_forces.png"),
     }
+
+
+# --- sensitivity (issue 14 point 2) -------------------------------------------------------------
+
+
+def sensitivity_effects(reps: Sequence[Repetition], budget_s: float = BUDGET_S) -> dict:
+    """Headline effects from repetitions: per task, the n_s each strategy would reach in the
+    budget at the observed success rate and cycle time (budget × successes / total cycle
+    time) and dual minus single; the Fig. 7 force variance (BoxTilt, mean over pads and
+    successful repetitions) per strategy."""
+    out: dict[str, float] = {}
+    for task in dict.fromkeys(r.task for r in reps):
+        rate = {}
+        for name in STRATEGY_NAMES:
+            group = [r for r in reps if r.task == task and r.strategy == name]
+            cycle = sum(r.cycle_s for r in group)
+            rate[name] = budget_s * sum(r.success for r in group) / cycle if cycle else math.nan
+            held = [float(np.mean(list(r.force_var.values()))) for r in group if r.success]
+            out[f"{task}/{name}/n_s"] = rate[name]
+            out[f"{task}/{name}/success"] = (
+                sum(r.success for r in group) / len(group) if group else math.nan
+            )
+            out[f"{task}/{name}/force_var"] = float(np.mean(held)) if held else math.nan
+        out[f"{task}/dn_s"] = rate["dual-arm"] - rate["single-arm"]
+    return out
+
+
+def sensitivity(
+    parameters: Sequence[str] = tuple(PARAMETER_SOURCES),
+    factors: Sequence[float] = (0.5, 1.5),
+    n_subjects: int = 2,
+    repetitions: int = 1,
+    tasks: Sequence[str] = TASKS,
+    seed: int = 0,
+    progress: bool = True,
+) -> list[dict]:
+    """Every human-model parameter scaled by each factor in turn (the population around the
+    scaled base subject; the same subjects' other traits and the same episode seeds, so the
+    rows differ only by the parameter): the headline effects of :func:`sensitivity_effects`
+    for ``repetitions`` repetitions per subject, task and strategy. The first row is the
+    unscaled model."""
+    configs = [("(none)", 1.0)] + [(p, f) for p in parameters for f in factors]
+    rows = []
+    for k, (name, factor) in enumerate(configs):
+        base = OperatorParams() if name == "(none)" else scaled(OperatorParams(), name, factor)
+        subjects = sample_population(n_subjects, np.random.default_rng(seed), base)
+        reps = []
+        for task in tasks:
+            for strategy_name in STRATEGY_NAMES:
+                for i, params in enumerate(subjects):
+                    env = make_env(env_id(task), params, strategy_name)
+                    for j in range(repetitions):
+                        reps.append(
+                            run_repetition(env, i, params, strategy_name, 1000 * (i + 1) + j)
+                        )
+                    env.close()
+        rows.append({"parameter": name, "factor": factor, **sensitivity_effects(reps)})
+        if progress:
+            r = rows[-1]
+            deltas = " ".join(f"{t} {r[f'{t}/dn_s']:+.1f}" for t in tasks)
+            print(f"[{k + 1}/{len(configs)}] {name} x{factor}: Δn_s {deltas}", file=sys.stderr)
+    return rows
+
+
+def sensitivity_markdown(rows: Sequence[dict], tasks: Sequence[str] = TASKS) -> str:
+    """One line per (parameter, factor): the parameter's kind, Δn_s per task (dual − single,
+    n_s per 2 minutes from success rate and cycle time) and the BoxTilt force variance."""
+    head = " | ".join(f"Δn_s {t}" for t in tasks)
+    lines = [
+        f"| parameter | kind | × | {head} | BoxTilt F var dual / single [N²] |",
+        "|---|---|---|" + "---|" * len(tasks) + "---|",
+    ]
+    for r in rows:
+        kind = PARAMETER_SOURCES.get(r["parameter"], ("–",))[0]
+        cells = " | ".join(f"{r[f'{t}/dn_s']:+.1f}" for t in tasks)
+        tilt = (
+            f"{r['BoxTilt/dual-arm/force_var']:.1f} / {r['BoxTilt/single-arm/force_var']:.1f}"
+            if "BoxTilt/dual-arm/force_var" in r
+            else "–"
+        )
+        lines.append(f"| {r['parameter']} | {kind} | {r['factor']:g} | {cells} | {tilt} |")
+    return "\n".join(lines)
+
+
+def write_sensitivity(rows: Sequence[dict], out: Path, tasks: Sequence[str] = TASKS) -> Path:
+    """``sensitivity.md`` and ``sensitivity.csv`` in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "sensitivity.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    path = out / "sensitivity.md"
+    path.write_text(sensitivity_markdown(rows, tasks) + "\n")
+    return path
