@@ -121,6 +121,10 @@ class ScriptedOperator:
         self.params = params or OperatorParams()
         self._seed = seed
         self.rng = np.random.default_rng(seed)
+        # The perception and the hands' separation draw from streams of their own, so that the
+        # motor, IMU and EMG noise of a seed stays the same whatever they draw.
+        self._vision_rng = np.random.default_rng(None if seed is None else [seed, 12])
+        self._separation_rng = np.random.default_rng(None if seed is None else [seed, 11])
         self.planner = planner
         self.layout = myo_layout()
         self._slices = {g.name: self.layout.slice(g.name) for g in self.layout.groups}
@@ -172,7 +176,7 @@ class ScriptedOperator:
         from bimanual_gym.policies.plans import RESTING_Z, SCENE_NAMES, plan_for
 
         self.dt = env.dt
-        self.vision = Vision(self.params.vision, self.rng)
+        self.vision = Vision(self.params.vision, self._vision_rng)
         if plan is None:
             names = [
                 n for n in SCENE_NAMES if n in {g.name for g in env.task.observation_layout.groups}
@@ -184,7 +188,9 @@ class ScriptedOperator:
         self._noise = {side: np.zeros(3) for side in SIDES}
         # The separation error starts from its stationary distribution: the subject's hands are
         # not exactly matched at the start either.
-        self._separation = self.params.separation_sd_m * float(self.rng.standard_normal())
+        self._separation = self.params.separation_sd_m * float(
+            self._separation_rng.standard_normal()
+        )
         self._front_end.reset()
         self._shoulders = {s: self.params.anthropometry.shoulder_pos(s) for s in SIDES}
 
@@ -211,7 +217,7 @@ class ScriptedOperator:
         yaw = axis_angle_to_quat(np.array([0.0, 0.0, 1.0]), p.imu_yaw_drift_rad_per_s * self.t)
         beta = np.exp(-self.dt / p.separation_correlation_s)
         self._separation = beta * self._separation + np.sqrt(1 - beta**2) * (
-            p.separation_sd_m * float(self.rng.standard_normal())
+            p.separation_sd_m * float(self._separation_rng.standard_normal())
         )
         # Positive error: the hands further apart than planned, half each along their axis. It
         # acts while the hands grip (000 has no force feedback and the box hides how deep the
