@@ -101,3 +101,33 @@ def test_done_waits_for_a_slow_subject_to_finish_the_plan():
         operator.act()
         steps += 1
     assert steps * env.dt == pytest.approx(operator.execution_s, abs=env.dt)
+
+
+def test_hands_separation_drifts_only_while_gripping():
+    """The bimanual coordination error (human_model): along the axis joining the hands, only
+    once the planned co-contraction rises to the grip; none with separation_sd_m = 0."""
+    gaps = {}
+    for sd in (0.0, 0.02):
+        params = replace(NOISELESS, separation_sd_m=sd)
+        operator = ScriptedOperator(params, seed=1)
+        env = gym.make("bimanual_gym/BoxPickPlace-v0", operator=operator.myo_config()).unwrapped
+        env.reset(seed=1)
+        operator.reset(env)
+        interface = MyoArmbands(operator.myo_config())
+        interface.reset(env.task.home_hand_poses)
+        rows = []
+        for _ in range(int(4.5 / operator.dt)):
+            t = operator.t
+            states, _ = interface.decode(operator.act())
+            hands, _ = operator.plan.at(t)
+            decoded = states["left"].hand_pos - states["right"].hand_pos
+            planned = hands["left"].pos - hands["right"].pos
+            grip = hands["left"].cocontraction >= params.grasp_cocontraction - 1e-9
+            rows.append((grip, np.linalg.norm(decoded) - np.linalg.norm(planned)))
+        gaps[sd] = rows
+    free = [g for grip, g in gaps[0.02] if not grip]
+    held = [g for grip, g in gaps[0.02] if grip]
+    assert len(free) > 100 and len(held) > 10
+    assert max(abs(g) for g in free[:100]) < 1e-9  # the approach: relaxed, the gap seen
+    assert min(abs(g) for g in held) > 1e-4  # the squeeze held: the hands' separation drifts
+    assert max(abs(g) for _, g in gaps[0.0]) < 1e-9
