@@ -31,7 +31,11 @@ def main() -> None:
         parser.error(f"unknown task(s) {unknown}; available: {sorted(available)}")
     if args.sensitivity:
         rows = study.sensitivity(
-            n_subjects=args.subjects, repetitions=args.repetitions, tasks=tasks, seed=args.seed
+            n_subjects=args.subjects,
+            repetitions=args.repetitions,
+            tasks=tasks,
+            seed=args.seed,
+            on_row=lambda rows: study.write_sensitivity(rows, args.out, tasks),
         )
         path = study.write_sensitivity(rows, args.out, tasks)
         print(path.read_text())

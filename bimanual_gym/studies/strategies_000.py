@@ -24,7 +24,7 @@ import ast
 import csv
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -458,12 +458,14 @@ def sensitivity(
     tasks: Sequence[str] = TASKS,
     seed: int = 0,
     progress: bool = True,
+    on_row: Callable[[list[dict]], object] | None = None,
 ) -> list[dict]:
     """Every human-model parameter scaled by each factor in turn (the population around the
     scaled base subject; the same subjects' other traits and the same episode seeds, so the
     rows differ only by the parameter): the headline effects of :func:`sensitivity_effects`
     for ``repetitions`` repetitions per subject, task and strategy. The first row is the
-    unscaled model."""
+    unscaled model. ``on_row`` is called with the rows so far after each one (a long run
+    can write its table as it goes)."""
     configs = [("(none)", 1.0)] + [(p, f) for p in parameters for f in factors]
     rows = []
     for k, (name, factor) in enumerate(configs):
@@ -484,6 +486,8 @@ def sensitivity(
             r = rows[-1]
             deltas = " ".join(f"{t} {r[f'{t}/dn_s']:+.1f}" for t in tasks)
             print(f"[{k + 1}/{len(configs)}] {name} x{factor}: Δn_s {deltas}", file=sys.stderr)
+        if on_row is not None:
+            on_row(rows)
     return rows
 
 
