@@ -141,10 +141,19 @@ class OperatorParams:
 # "calibrated" (fitted to a paper's outcome: none in this model). The study's sensitivity table
 # (bimanual_gym.studies.strategies_000.sensitivity) varies every one of them by ±50 %.
 PARAMETER_SOURCES: dict[str, tuple[str, str]] = {
-    "reaction_delay_s": ("literature", "simple visual reaction time of adults, 0.2-0.3 s"),
-    "movement_time_scale": ("choice", "1 = the plans' durations; the population spreads it"),
+    "separation_sd_m": ("literature", "contralateral position matching, Goble 2010"),
+    "separation_correlation_s": ("choice", "proprioceptive drift over tens of seconds"),
+    "squeeze_depth_m": ("tuned", "how far inside the box faces the hands press (000: none)"),
+    "grasp_cocontraction": ("tuned", "fraction of maximal co-contraction while holding"),
     "tremor_m": ("literature", "postural tremor of the hand, about 1.5 mm"),
     "noise_per_speed": ("literature", "signal-dependent noise, Harris & Wolpert 1998"),
+    "reaction_delay_s": ("literature", "simple visual reaction time of adults, 0.2-0.3 s"),
+    "movement_time_scale": ("choice", "1 = the plans' durations; the population spreads it"),
+    "vision.depth_fraction": ("literature", "depth thresholds, Cutting & Vishton 1995"),
+    "vision.direction_floor_rad": ("literature", "foveal positional acuity"),
+    "vision.eccentricity_fraction": ("literature", "Levi et al. 1985; White et al. 1992"),
+    "vision.delay_s": ("literature", "visuomotor delay, Saunders & Knill 2003"),
+    "vision.fixation_s": ("literature", "fixation duration, Henderson 2003"),
     "noise_correlation_s": ("choice", "motor noise correlated over 0.15 s"),
     "imu_noise_rad": ("literature", "MEMS IMU orientation noise, 0.3° per sample"),
     "imu_yaw_drift_rad_per_s": ("literature", "MEMS IMU heading drift without magnetometer"),
@@ -152,16 +161,7 @@ PARAMETER_SOURCES: dict[str, tuple[str, str]] = {
     "emg_channel_spread": ("choice", "±20 % gain spread between electrodes"),
     "emg_rest": ("choice", "resting envelope 0.03 of full scale"),
     "gesture_envelope": ("choice", "forearm envelope of a held gesture, 0.30 above rest"),
-    "grasp_cocontraction": ("tuned", "fraction of maximal co-contraction while holding"),
     "relaxed_cocontraction": ("choice", "fraction of maximal co-contraction at rest"),
-    "squeeze_depth_m": ("tuned", "how far inside the box faces the hands press (000: none)"),
-    "separation_sd_m": ("literature", "contralateral position matching, Goble 2010"),
-    "separation_correlation_s": ("choice", "proprioceptive drift over tens of seconds"),
-    "vision.depth_fraction": ("literature", "depth thresholds, Cutting & Vishton 1995"),
-    "vision.direction_floor_rad": ("literature", "foveal positional acuity"),
-    "vision.eccentricity_fraction": ("literature", "Levi et al. 1985; White et al. 1992"),
-    "vision.delay_s": ("literature", "visuomotor delay, Saunders & Knill 2003"),
-    "vision.fixation_s": ("literature", "fixation duration, Henderson 2003"),
 }
 
 

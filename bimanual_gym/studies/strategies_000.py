@@ -367,7 +367,7 @@ def plot_bars(rows: Sequence[dict], path: Path) -> Path:
         )
     ax.set_xticks(np.arange(len(tasks)), tasks)
     ax.set_ylabel("n_s in 2 min (simulated)")
-    ax.set_title("Successful repetitions, mean and 95 % CI over subjects (cf. 000 Fig. 6a)")
+    ax.set_title("n_s: mean and 95 % CI over subjects (cf. 000 Fig. 6a)")
     ax.legend()
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
