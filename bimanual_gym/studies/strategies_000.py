@@ -5,7 +5,10 @@ n_s, the number of repetitions correctly performed in 2 minutes, and, for the bo
 the normal contact force at both end effectors during the manipulation (Fig. 7: similar means,
 higher variance with the dual-arm strategy). 000 had five subjects after one minute of
 training; the simulated subjects (:func:`sample_population`) vary in anthropometry, reaction
-delay, movement speed, motor noise, grip habit and armband placement, and need no training.
+delay, movement speed, motor noise, grip habit and armband placement, and need no training;
+they plan from what they see (``policies/perception.py``), and their hands' separation drifts
+while they grip (the bimanual coordination cost of ``policies/human_model.py``, what 000 §I
+names as the dual-arm strategy's burden), whichever strategy they use.
 
 Our reading of "repetitions in 2 minutes": repetitions run back to back; each costs the
 subject's whole motion cycle (their plan, including releasing and retreating, or the episode
@@ -16,6 +19,11 @@ What 000 reports (Fig. 6(a); the paper gives no numbers in the text, so only its
 compared): single-arm better than dual-arm on pick-and-place and tilting, with a larger spread
 across subjects for dual-arm; dual-arm better on rotation; Fig. 7 force variance higher in
 dual-arm.
+
+Statistics (``studies/stats.py``): n_s and the forces with 95 % t intervals across subjects,
+and dual minus single paired over the same subjects (paired t test). :func:`sensitivity` runs
+every human-model parameter at ±50 % for the headline effects (n_s per strategy from success
+rate and cycle time, the BoxTilt force variance of Fig. 7).
 """
 
 from __future__ import annotations
