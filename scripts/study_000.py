@@ -8,6 +8,7 @@ import argparse
 from pathlib import Path
 
 import bimanual_gym
+from bimanual_gym.policies.human_model import PARAMETER_SOURCES
 from bimanual_gym.studies import strategies_000 as study
 
 
@@ -23,6 +24,12 @@ def main() -> None:
     parser.add_argument(
         "--repetitions", type=int, default=1, help="sensitivity: per subject, task, strategy"
     )
+    parser.add_argument(
+        "--parameters", nargs="+", default=None, help="sensitivity: default every parameter"
+    )
+    parser.add_argument(
+        "--factors", nargs="+", type=float, default=[0.5, 1.5], help="sensitivity: factors"
+    )
     args = parser.parse_args()
     available = {i.split("/")[1].removesuffix("-v0") for i in bimanual_gym.env_ids()}
     tasks = args.tasks or [t for t in study.TASKS if t in available]
@@ -31,6 +38,8 @@ def main() -> None:
         parser.error(f"unknown task(s) {unknown}; available: {sorted(available)}")
     if args.sensitivity:
         rows = study.sensitivity(
+            parameters=args.parameters or tuple(PARAMETER_SOURCES),
+            factors=args.factors,
             n_subjects=args.subjects,
             repetitions=args.repetitions,
             tasks=tasks,
