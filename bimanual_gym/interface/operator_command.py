@@ -1,6 +1,6 @@
 """What an operator *means* one arm to do, in task space: the inverse direction of decoding.
 
-An interface decodes channels into an operator state (:mod:`operator_state`); a perfect
+An interface decodes channels into an operator state (e.g. :mod:`myo_state`); a perfect
 operator goes the other way: it means a pose for each arm (the hand for the armbands, the end
 effector for the haptic devices), plus the few commands its family has besides the pose — a
 stiffness level and a gesture for the armbands (000 eq. 2, §II-C), the buttons of the Falcon and
