@@ -176,8 +176,6 @@ def _collect(args: argparse.Namespace) -> int:
         STRATEGIES,
         default_strategy,
         make_env,
-        run_episode,
-        scripted_operator,
     )
 
     _check_env_id(args.env)
@@ -188,38 +186,54 @@ def _collect(args: argparse.Namespace) -> int:
     if kind != STRATEGIES[default_strategy(args.env)].interface:
         valid = [n for n, s in STRATEGIES.items() if s.interface != kind]
         raise CliError(f"strategy {args.strategy!r} does not apply to {args.env}; use {valid}")
-    source = None if args.source == "scripted" else _open_source(args.source, args)
+    env_kwargs = _env_kwargs(args.env_kwargs, args.env)
+    if args.source == "scripted":
+        return _collect_scripted(args, env_kwargs)
+    if args.workers != 1 or args.ray_address is not None or args.dataset is not None:
+        raise CliError("--workers, --ray-address and --dataset are for --source scripted")
+    source = _open_source(args.source, args)
     env = SessionRecorder(
-        make_env(args.env, None, args.strategy, **_env_kwargs(args.env_kwargs, args.env)),
+        make_env(args.env, None, args.strategy, **env_kwargs),
         args.out,
         camera=args.camera,
         width=args.width,
         height=args.height,
     )
-    if source is not None:
-        return _collect_from_source(args, env, source)
-    first = env.next_index
-    successes = 0
+    return _collect_from_source(args, env, source)
+
+
+def _collect_scripted(args: argparse.Namespace, env_kwargs: dict) -> int:
+    """The simulated operator's episodes in shards on the runner (demos/collect.py)."""
+    from bimanual_gym import runner
+    from bimanual_gym.demos import collect
+
+    plan = collect.CollectPlan(
+        env_id=args.env,
+        episodes=args.episodes,
+        seed=args.seed,
+        strategy=args.strategy,
+        env_kwargs=env_kwargs,
+        camera=args.camera,
+        width=args.width,
+        height=args.height,
+        shard_episodes=args.shard_episodes,
+        dataset=args.dataset,
+        repo_id=args.repo_id,
+        float_dtype=args.dtype,
+    )
+    partial = args.out / collect.STAGING / "results.jsonl"
+    config = runner.config_from_args(args, "collect", partial=partial)
     try:
-        for i in _progress(range(args.episodes), args.episodes, "collect"):
-            seed = args.seed + first + i
-            result = run_episode(env, scripted_operator(env, args.strategy, seed), seed)
-            successes += result.success
+        result = collect.collect(plan, args.out, config)
     except KeyboardInterrupt:
-        env.discard_episode()
-        env.close()
         print(
-            f"interrupted: {env.next_index - first} new episode(s) saved in {args.out}; "
-            f"the one in progress was discarded",
+            f"interrupted: the complete shards are kept in {args.out / collect.STAGING} (the "
+            f"episodes in progress were discarded); rerun the same command to resume",
             file=sys.stderr,
         )
         return 130
-    env.close()
-    print(
-        f"{args.episodes} episode(s) recorded in {args.out} "
-        f"({successes} successful; session now holds {env.next_index})"
-    )
-    return 0
+    print(collect.summary(result))
+    return 1 if runner.failures(result.jobs) or result.failures else 0
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -412,6 +426,12 @@ def _add_learning_commands(sub) -> None:
     p.set_defaults(func=cmd_evaluate)
 
 
+def runner_arguments(parser: argparse.ArgumentParser) -> None:
+    from bimanual_gym.runner import add_arguments
+
+    add_arguments(parser)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S
 
@@ -485,6 +505,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--width", type=int, default=128, help="recorded camera width [px]")
     p.add_argument("--height", type=int, default=96, help="recorded camera height [px]")
+    runner_arguments(p)
+    p.add_argument(
+        "--shard-episodes",
+        type=int,
+        default=10,
+        help="scripted: episodes per shard (a runner job, its own session and dataset; the "
+        "unit an interrupted collect resumes from)",
+    )
+    p.add_argument(
+        "--dataset",
+        type=Path,
+        default=None,
+        help="scripted: also write these episodes as one LeRobot v3.0 dataset here, merged "
+        "from the shards' ([lerobot] extra); none: the session only",
+    )
+    p.add_argument("--repo-id", default="local/bimanual_gym", help="--dataset's LeRobot repo id")
+    p.add_argument(
+        "--dtype",
+        choices=("float64", "float32"),
+        default="float32",
+        help="--dataset's float features (as for export)",
+    )
     p.set_defaults(func=cmd_collect)
 
     p = sub.add_parser(
