@@ -160,12 +160,13 @@ def _env_kwargs(path: Path | None, env_id: str) -> dict:
 
 def cmd_collect(args: argparse.Namespace) -> int:
     """Record into ``args.out``; a folder this run created is removed again when the run fails
-    before it saved an episode (a wrong source, a missing device)."""
+    before it saved an episode or a complete shard (a wrong source, a missing device)."""
     created = not args.out.exists()
     try:
         return _collect(args)
     except BaseException:
-        if created and args.out.is_dir() and not any(args.out.glob("episode_*.npz")):
+        kept = [*args.out.glob("episode_*.npz"), *args.out.glob(".collect/shard_*/shard.json")]
+        if created and args.out.is_dir() and not kept:  # nothing recorded, nothing to resume
             shutil.rmtree(args.out)
         raise
 

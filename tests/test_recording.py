@@ -112,18 +112,12 @@ def test_leftover_temporary_file_is_ignored(tmp_path):
 
 
 def test_sigint_loses_at_most_the_episode_in_progress(tmp_path):
+    """Ctrl-C keeps every finished shard (here: one episode each); the same command resumes
+    the collect and records only the rest."""
     session = tmp_path / "s"
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    cmd = [
-        sys.executable,
-        "-m",
-        "bimanual_gym.cli",
-        "collect",
-        "--episodes",
-        "50",
-        "--out",
-        str(session),
-    ]
+    args = ["collect", "--episodes", "4", "--shard-episodes", "1", "--out", str(session)]
+    cmd = [sys.executable, "-m", "bimanual_gym.cli", *args]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
     while not (session / "episode_000000.npz").exists():
@@ -133,13 +127,16 @@ def test_sigint_loses_at_most_the_episode_in_progress(tmp_path):
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
-    assert b"interrupted" in stderr
+    assert b"interrupted" in stderr and b"resume" in stderr
     saved = episode_paths(session)
-    assert len(saved) >= 1
+    assert 1 <= len(saved) < 4
     for path in saved:
         assert load_episode(path).steps > 0
-    assert main(["collect", "--episodes", "1", "--out", str(session)]) == 0
-    assert len(episode_paths(session)) == len(saved) + 1
+    assert main(["collect", "--episodes", "1", "--out", str(session)]) == 1  # another plan
+    assert main(args) == 0  # resumed
+    assert [load_episode(p).meta["seed"] for p in episode_paths(session)] == [0, 1, 2, 3]
+    assert main(["collect", "--episodes", "1", "--out", str(session)]) == 0  # appends again
+    assert len(episode_paths(session)) == 5
 
 
 def test_cli_inspect_and_replay(tmp_path, capsys):
