@@ -354,13 +354,27 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    from bimanual_gym import runner
     from bimanual_gym.learning import evaluate, train
 
-    rows = [train.evaluate_checkpoint(c, args.episodes, args.seed) for c in args.checkpoints]
-    table = evaluate.results_table(rows, train.table_metrics(rows[0]))
-    print(table)
+    partial = None if args.out is None else args.out / "episodes.jsonl"
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
+    if partial is not None and partial.exists():
+        partial.unlink()  # this run's episodes, as they finish
+    rows = evaluate.evaluate_checkpoints(
+        args.checkpoints,
+        args.episodes,
+        args.seed,
+        runner.config_from_args(args, "evaluate", partial=partial),
+    )
+    table = evaluate.results_table(rows, train.table_metrics(rows[0]))
+    print(table)
+    for row in rows:
+        for e in row["errors"]:
+            last = e["error"].strip().splitlines()[-1]
+            print(f"raised: {row['checkpoint']} seed {e['seed']}: {last}", file=sys.stderr)
+    if args.out is not None:
         (args.out / "results.md").write_text(table + "\n")
         (args.out / "results.json").write_text(json.dumps(rows, indent=1))
     return 0
@@ -424,6 +438,7 @@ def _add_learning_commands(sub) -> None:
     p.add_argument("--episodes", type=int, default=100, help="seeded test episodes per policy")
     p.add_argument("--seed", type=int, default=200_000, help="first seed")
     p.add_argument("--out", type=Path, default=None, help="write results.md/json here")
+    runner_arguments(p)
     p.set_defaults(func=cmd_evaluate)
 
 

@@ -7,6 +7,7 @@ import argparse
 from pathlib import Path
 
 import bimanual_gym  # noqa: F401  (registers the envs)
+from bimanual_gym import runner
 from bimanual_gym.demos import render_scene
 from bimanual_gym.demos.main_job import describe, run_main_job
 
@@ -17,8 +18,10 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--out", type=Path, default=Path("outputs/demo"))
     parser.add_argument("--camera", default="overview", help="recorded camera ('' for none)")
+    runner.add_arguments(parser)  # --workers (1: in process), --ray-address
     args = parser.parse_args()
-    summary = run_main_job(args.env, args.episodes, args.out, camera=args.camera or None)
+    config = runner.config_from_args(args, "record")
+    summary = run_main_job(args.env, args.episodes, args.out, args.camera or None, config)
     print(describe(summary))
     try:
         print(f"scene image      {render_scene(args.env, args.out / 'scene.png')}")

@@ -4,9 +4,9 @@ bimanual_gym.studies.assistance_003 for the protocol)."""
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
+from bimanual_gym import runner
 from bimanual_gym.studies import assistance_003 as study
 
 
@@ -15,12 +15,19 @@ def main() -> None:
     parser.add_argument("--subjects", type=int, default=22, help="003 had 22")
     parser.add_argument("--tasks", nargs="+", default=list(study.TASKS), choices=study.TASKS)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    runner.add_arguments(parser)  # --workers (1: in process), --ray-address
     parser.add_argument("--out", type=Path, default=Path("outputs/study_003"))
     args = parser.parse_args()
     if args.subjects < 1:
         parser.error("--subjects must be >= 1")
-    subjects, trials = study.run_study(args.subjects, args.tasks, args.seed, args.workers)
+    subjects, trials = study.run_study(
+        args.subjects,
+        args.tasks,
+        args.seed,
+        args.workers,
+        ray_address=args.ray_address,
+        partial=args.out / "trials.jsonl",
+    )
     paths = study.write_outputs(subjects, trials, args.out)
     print(paths["summary"].read_text())
     for name, path in paths.items():

@@ -265,6 +265,7 @@ def collect(
                 [shard_dir(out, k) / "lerobot" for k in range(len(shards))],
                 plan.dataset,
                 plan.repo_id,
+                source_session=out,
             )
         shutil.rmtree(out / STAGING)
     return CollectResult(
@@ -318,7 +319,9 @@ def merge_shard_session(out: Path, shard: int) -> None:
     (final / MERGED_FILE).write_text("")
 
 
-def merge_datasets(shards: Sequence[Path], root: Path, repo_id: str) -> Path:
+def merge_datasets(
+    shards: Sequence[Path], root: Path, repo_id: str, source_session: Path | None = None
+) -> Path:
     """Merge shard datasets (in order) into the LeRobot dataset ``root`` with lerobot's
     ``aggregate_datasets``; our metadata (``meta/bimanual_gym.json``, the exact actions) is
     merged beside, episodes re-indexed in the same order. Built in a staging folder, moved into
@@ -360,8 +363,8 @@ def merge_datasets(shards: Sequence[Path], root: Path, repo_id: str) -> Path:
     metadata = {
         **metas[0],
         "repo_id": repo_id,
-        "source_session": None,
-        "merged_from": [str(s) for s in shards],
+        "source_session": None if source_session is None else str(Path(source_session).resolve()),
+        "merged_from_shards": len(shards),
         "episodes": episodes,
     }
     (build / lx.METADATA_FILE).write_text(json.dumps(metadata, indent=1))

@@ -1,15 +1,17 @@
-"""The README's main job: record scripted demonstrations, export them to LeRobot, read back."""
+"""The README's main job: record scripted demonstrations in shards on the runner (each shard
+exported to LeRobot), merge the shards into one dataset, read it back."""
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from bimanual_gym.demos.recording import SessionRecorder, episode_paths
-from bimanual_gym.demos.scripted import make_env, run_episode, strategy
-from bimanual_gym.policies import ScriptedOperator
+from bimanual_gym import runner
+from bimanual_gym.demos.collect import CollectPlan, collect, summary
+from bimanual_gym.demos.recording import episode_paths
 
 
 @dataclass(frozen=True)
@@ -30,36 +32,46 @@ def record_demonstrations(
     strategy_name: str = "dual-arm",
     camera: str | None = None,
     progress: bool = True,
+    config: runner.RunnerConfig | None = None,
+    dataset: Path | None = None,
 ) -> int:
-    """Scripted episodes into a fresh session folder; returns the number of successes."""
-    if session.exists():
-        shutil.rmtree(session)
-    env = SessionRecorder(make_env(env_id, None, strategy_name), session, camera=camera)
-    planner = strategy(strategy_name).planner_for(env.unwrapped.task)
-    successes = 0
-    for seed in range(episodes):
-        result = run_episode(env, ScriptedOperator(seed=seed, planner=planner), seed)
-        successes += result.success
-        if progress:
-            status = "success" if result.success else f"failed ({result.failure or 'time'})"
-            print(
-                f"[{seed + 1}/{episodes}] episode {seed}: {status}, {result.steps} steps",
-                file=sys.stderr,
-            )
-    env.close()
-    return successes
+    """Scripted episodes (seeds 0 .. episodes - 1) into a fresh session folder, and into the
+    LeRobot dataset ``dataset`` when given, through the runner (``config``: in process by
+    default); returns the number of successes."""
+    for path in (session, dataset):
+        if path is not None and path.exists():
+            shutil.rmtree(path)
+    plan = CollectPlan(
+        env_id,
+        episodes,
+        strategy=strategy_name,
+        camera=camera,
+        dataset=dataset,
+        repo_id="local/bimanual_gym_demo",
+    )
+    config = config or runner.RunnerConfig(desc="record")
+    result = collect(plan, session, dataclasses.replace(config, progress=progress))
+    if progress:
+        print(summary(result), file=sys.stderr)
+    if result.failures or runner.failures(result.jobs):
+        raise RuntimeError(f"the main job's recording failed:\n{summary(result)}")
+    return sum(e.success for e in result.episodes)
 
 
 def run_main_job(
-    env_id: str, episodes: int, out: Path, camera: str | None = "overview"
+    env_id: str,
+    episodes: int,
+    out: Path,
+    camera: str | None = "overview",
+    config: runner.RunnerConfig | None = None,
 ) -> DemoSummary:
-    """Record, export through lerobot's LeRobotDataset, read the dataset back."""
+    """Record in shards (each exported through lerobot's LeRobotDataset), merge them into one
+    dataset (lerobot's aggregate_datasets), read the dataset back."""
     from bimanual_gym.demos import lerobot_export
 
     session, dataset_root = out / "session", out / "lerobot"
-    record_demonstrations(env_id, episodes, session, camera=camera)
-    lerobot_export.export_session(
-        session, repo_id="local/bimanual_gym_demo", root=dataset_root, overwrite=True
+    record_demonstrations(
+        env_id, episodes, session, camera=camera, config=config, dataset=dataset_root
     )
     dataset = lerobot_export.read_back(dataset_root)
     meta = lerobot_export.export_metadata(dataset_root)

@@ -101,6 +101,61 @@ def rollouts(
     return out
 
 
+def rollout_job(checkpoint: str, seed: int, step_factor: float = 2.0) -> Outcome:
+    """One runner job (:mod:`bimanual_gym.runner`): a saved policy's episode on ``seed``,
+    loaded where the job runs (a worker keeps torch imported between jobs)."""
+    from bimanual_gym.learning.policies import load_policy
+    from bimanual_gym.learning.train import _max_steps
+
+    policy = load_policy(checkpoint)
+    meta = policy.meta
+    (outcome,) = rollouts(
+        policy, meta["env"], meta["target"], [seed], _max_steps(policy, step_factor)
+    )
+    return outcome
+
+
+def evaluate_checkpoints(
+    checkpoints: Sequence[Any],
+    episodes: int,
+    seed: int,
+    config: Any = None,
+    step_factor: float = 2.0,
+) -> list[dict[str, Any]]:
+    """Every checkpoint on seeds ``seed .. seed + episodes - 1``, one runner job per episode
+    (in process, on local cores or a Ray cluster: ``config``, a
+    :class:`~bimanual_gym.runner.RunnerConfig`); one results row per checkpoint
+    (``train.checkpoint_row``). An episode that raised is left out of its row's statistics and
+    listed in its ``errors`` with its seed."""
+    from pathlib import Path
+
+    from bimanual_gym import runner
+    from bimanual_gym.learning.policies import load_policy
+    from bimanual_gym.learning.train import checkpoint_row
+
+    seeds = range(seed, seed + episodes)
+    jobs = [
+        runner.Job(
+            rollout_job,
+            {"checkpoint": str(c), "seed": s, "step_factor": step_factor},
+            seed=s,
+            label=Path(c).name,
+        )
+        for c in checkpoints
+        for s in seeds
+    ]
+    results = runner.run(jobs, config or runner.RunnerConfig(desc="evaluate"))
+    rows = []
+    for k, checkpoint in enumerate(checkpoints):
+        mine = results[k * episodes : (k + 1) * episodes]
+        row = checkpoint_row(
+            checkpoint, load_policy(checkpoint).meta, [r.value for r in mine if r.ok]
+        )
+        row["errors"] = [{"seed": r.seed, "error": r.error} for r in mine if not r.ok]
+        rows.append(row)
+    return rows
+
+
 def summarise(outcomes: Sequence[Outcome]) -> dict[str, Any]:
     """Success rate, its Wilson 95 % interval, failures by kind, mean of each metric."""
     n = len(outcomes)

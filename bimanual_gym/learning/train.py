@@ -95,6 +95,11 @@ def evaluate_checkpoint(
         progress=progress,
         desc=f"evaluate {Path(checkpoint).name}",
     )
+    return checkpoint_row(checkpoint, meta, outcomes)
+
+
+def checkpoint_row(checkpoint: str | Path, meta: dict[str, Any], outcomes: list) -> dict[str, Any]:
+    """A results-table row: :func:`summarise` of ``outcomes`` plus what the policy is."""
     train = meta.get("train", {})
     stiffness = " fixed K" if meta["labels"]["fixed_stiffness"] else ""
     return {

@@ -21,7 +21,6 @@ import json
 import math
 import sys
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -131,46 +130,52 @@ def run_trial(
     )
 
 
-def _run(args: tuple) -> Trial:
-    return run_trial(*args)
-
-
 def run_study(
     n_subjects: int = 22,
     tasks: Sequence[str] = TASKS,
     seed: int = 0,
-    workers: int = 2,
+    workers: int = 1,
     progress: bool = True,
+    ray_address: str | None = None,
+    partial: Path | None = None,
 ) -> tuple[list[HapticOperatorParams], list[Trial]]:
-    """Every subject × task × condition (module docstring), on ``workers`` processes."""
+    """Every subject × task × condition (module docstring), one runner job per trial
+    (:mod:`bimanual_gym.runner`: in process for ``workers=1``, else on ``workers`` local cores
+    or the Ray cluster at ``ray_address``); trials in the same order whatever the split. A trial
+    that raises is reported on stderr with its subject and seed and left out."""
+    from bimanual_gym import runner
+
     subjects = sample_haptic_population(n_subjects, np.random.default_rng(seed))
     jobs = [
-        (task, condition, i, params, i == 0)
+        runner.Job(
+            run_trial,
+            {"task": task, "condition": c, "subject": i, "params": params, "trace": i == 0},
+            seed=params.seed,
+            label=f"subject {i} {task} assistance {c}",
+        )
         for i, params in enumerate(subjects)
         for task in tasks
-        for condition in CONDITIONS
+        for c in CONDITIONS
     ]
-    trials: list[Trial] = []
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            for k, trial in enumerate(pool.map(_run, jobs)):
-                trials.append(trial)
-                _report(progress, k, len(jobs), trial)
-    else:
-        for k, job in enumerate(jobs):
-            trials.append(_run(job))
-            _report(progress, k, len(jobs), trials[-1])
-    return subjects, trials
-
-
-def _report(progress: bool, k: int, n: int, t: Trial) -> None:
+    config = runner.RunnerConfig(
+        workers=workers, ray_address=ray_address, progress=progress, desc="trials", partial=partial
+    )
+    results = runner.run(jobs, config)
+    for r in runner.failures(results):
+        last = (r.error or "").strip().splitlines()[-1]
+        print(f"trial failed: {r.label} (seed {r.seed}): {last}", file=sys.stderr)
     if progress:
-        end = t.outcome
-        print(
-            f"[{k + 1}/{n}] subject {t.subject} {t.task} assistance {t.condition}: {end}, "
-            f"{t.metrics.get('duration_s', 0.0):.1f} s",
-            file=sys.stderr,
-        )
+        for t in (r.value for r in results if r.ok):
+            _report(t)
+    return subjects, [r.value for r in results if r.ok]
+
+
+def _report(t: Trial) -> None:
+    print(
+        f"subject {t.subject} {t.task} assistance {t.condition}: {t.outcome}, "
+        f"{t.metrics.get('duration_s', 0.0):.1f} s",
+        file=sys.stderr,
+    )
 
 
 # --- statistics -----------------------------------------------------------------------------
