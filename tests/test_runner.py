@@ -191,3 +191,29 @@ def test_shard_datasets_merge_into_one_lerobot_dataset_that_replays_bit_exact(tm
         assert np.array_equal(
             lx.exact_actions(tmp_path / "merged", i), lx.exact_actions(tmp_path / "single", i)
         )
+
+
+def test_cli_collect_on_two_workers(local_ray, tmp_path, capsys):
+    from bimanual_gym.cli import main
+    from bimanual_gym.demos.serialize import save_env_kwargs
+
+    kwargs = save_env_kwargs(tmp_path / "short.json", max_episode_steps=10)
+    out = tmp_path / "s"
+    args = ["collect", "--episodes", "3", "--shard-episodes", "2", "--out", str(out)]
+    assert main([*args, "--env-kwargs", str(kwargs), "--workers", "2"]) == 0
+    text = capsys.readouterr().out
+    assert f"3 episode(s) recorded in {out}" in text and "2 complete" in text
+    assert [load_episode(p).meta["seed"] for p in episode_paths(out)] == [0, 1, 2]
+    assert not (out / collect.STAGING).exists()
+
+
+def test_without_ray_the_error_names_the_extra(tmp_path, monkeypatch, capsys):
+    from bimanual_gym.cli import main
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(ImportError, match=r"bimanual_gym\[ray\]"):
+        runner.run(_episode_jobs([0]), runner.RunnerConfig(workers=2, progress=False))
+    out = tmp_path / "s"
+    assert main(["collect", "--episodes", "1", "--workers", "2", "--out", str(out)]) == 1
+    assert "pip install 'bimanual_gym[ray]'" in capsys.readouterr().err
+    assert not out.exists()  # nothing recorded, nothing to resume: the folder is removed
