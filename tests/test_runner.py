@@ -173,24 +173,33 @@ def test_shard_datasets_merge_into_one_lerobot_dataset_that_replays_bit_exact(tm
     pytest.importorskip("lerobot")
     from bimanual_gym.demos import lerobot_export as lx
 
-    plan = _plan(episodes=3, shard_episodes=2, dataset=tmp_path / "merged")
-    collect.collect(plan, tmp_path / "s", runner.RunnerConfig(progress=False))
-    dataset = lx.read_back(tmp_path / "merged")  # lerobot's LeRobotDataset
+    plan = _plan(episodes=3, shard_episodes=1, dataset=tmp_path / "unused")
+    out = tmp_path / "s"
+    shards = []
+    for k, seeds in enumerate(plan.shards(0)):
+        collect.record_shard(plan, k, seeds, str(out))
+        collect.merge_shard_session(out, k)
+        shards.append(collect.shard_dir(out, k) / "lerobot")
+    # groups [0, 1] and [2] merged, then the two groups: both of merge_tree's levels, and
+    # merge_datasets (its last level, the flat merge of collect) on merged datasets too
+    tree = collect.merge_tree(
+        shards, tmp_path / "tree", "local/bimanual_gym", runner.RunnerConfig(progress=False), 2
+    )
+    lx.export_session(out, "local/bimanual_gym", tmp_path / "single", progress=False)
+    single = lx.read_back(tmp_path / "single")
+    dataset = lx.read_back(tree)  # lerobot's LeRobotDataset
     assert dataset.num_episodes == 3 and dataset.num_frames == 3 * 20
-    meta = lx.export_metadata(tmp_path / "merged")
+    meta = lx.export_metadata(tree)
     assert [e["seed"] for e in meta["episodes"]] == [0, 1, 2]
     assert [e["episode_index"] for e in meta["episodes"]] == [0, 1, 2]
-    # the same content as one export of the merged session, frame for frame
-    lx.export_session(tmp_path / "s", "local/bimanual_gym", tmp_path / "single", progress=False)
-    single = lx.read_back(tmp_path / "single")
-    for i in range(3):
+    assert [e["shard"] for e in meta["episodes"]] == [s.parent.name for s in shards]
+    assert meta["merged_from_shards"] == 3
+    for i in range(3):  # what one export of the merged session holds, frame for frame
         a, b = lx.episode_arrays(dataset, i), lx.episode_arrays(single, i)
         assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
-        recorded, replayed = lx.replay_dataset_episode(tmp_path / "merged", i)
-        assert np.array_equal(recorded, replayed)
-        assert np.array_equal(
-            lx.exact_actions(tmp_path / "merged", i), lx.exact_actions(tmp_path / "single", i)
-        )
+        assert np.array_equal(lx.exact_actions(tree, i), lx.exact_actions(single.root, i))
+    recorded, replayed = lx.replay_dataset_episode(tree, 2)  # from the merged dataset alone
+    assert np.array_equal(recorded, replayed)
 
 
 def test_cli_collect_on_two_workers(local_ray, tmp_path, capsys):

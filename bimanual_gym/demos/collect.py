@@ -261,12 +261,11 @@ def collect(
     complete = merged == len(shards)
     if complete:
         if plan.dataset is not None:
-            merge_datasets(
-                [shard_dir(out, k) / "lerobot" for k in range(len(shards))],
-                plan.dataset,
-                plan.repo_id,
-                source_session=out,
-            )
+            datasets = [shard_dir(out, k) / "lerobot" for k in range(len(shards))]
+            if config is not None and config.uses_ray:  # the merge on the workers too
+                merge_tree(datasets, plan.dataset, plan.repo_id, config, source_session=out)
+            else:
+                merge_datasets(datasets, plan.dataset, plan.repo_id, source_session=out)
         shutil.rmtree(out / STAGING)
     return CollectResult(
         session=out,
@@ -356,7 +355,8 @@ def merge_datasets(
     for shard, meta in zip(shards, metas, strict=True):
         for i, episode in enumerate(meta["episodes"]):
             index = len(episodes)
-            episodes.append({**episode, "episode_index": index, "shard": shard.parent.name})
+            origin = episode.get("shard", shard.parent.name)  # a group of a tree keeps its shards'
+            episodes.append({**episode, "episode_index": index, "shard": origin})
             exact = lx.exact_actions(shard, i)
             if exact is not None:
                 actions[lx._episode_key(index)] = exact
@@ -364,7 +364,7 @@ def merge_datasets(
         **metas[0],
         "repo_id": repo_id,
         "source_session": None if source_session is None else str(Path(source_session).resolve()),
-        "merged_from_shards": len(shards),
+        "merged_from_shards": sum(m.get("merged_from_shards", 1) for m in metas),
         "episodes": episodes,
     }
     (build / lx.METADATA_FILE).write_text(json.dumps(metadata, indent=1))
@@ -372,6 +372,49 @@ def merge_datasets(
         np.savez_compressed(build / lx.ACTIONS_FILE, **actions)
     os.replace(build, root)
     return root
+
+
+def merge_tree(
+    shards: Sequence[Path],
+    root: Path,
+    repo_id: str,
+    config: runner.RunnerConfig,
+    fan_in: int = 16,
+    source_session: Path | None = None,
+) -> Path:
+    """:func:`merge_datasets` in a tree for many shards: groups of ``fan_in`` shards merged in
+    parallel as runner jobs, then the groups, until one merge into ``root`` is left. lerobot's
+    aggregation loads each source's metadata in turn (about a second a source, whatever its
+    size), so a flat merge of thousands of shards is hours on the driver; the tree spreads it
+    over the workers. The content and order are those of the flat merge."""
+    if fan_in < 2:
+        raise ValueError(f"fan_in must be >= 2, got {fan_in}")
+    root = Path(root)
+    work = root.with_name(f".{root.name}.tree")
+    shutil.rmtree(work, ignore_errors=True)
+    sources, level = [Path(s) for s in shards], 0
+    try:
+        while len(sources) > fan_in:
+            groups = [sources[i : i + fan_in] for i in range(0, len(sources), fan_in)]
+            targets = [work / f"level{level}_{k:05d}" for k in range(len(groups))]
+            jobs = [
+                runner.Job(
+                    merge_datasets,
+                    {"shards": [str(g) for g in group], "root": str(t), "repo_id": repo_id},
+                    seed=k,
+                    label=f"merge level {level} group {k}",
+                    weight=len(group),
+                )
+                for k, (group, t) in enumerate(zip(groups, targets, strict=True))
+            ]
+            level_config = dataclasses.replace(config, desc=f"merge level {level}", partial=None)
+            results = runner.run(jobs, level_config)
+            if runner.failures(results):
+                raise RuntimeError(f"merging shards failed:\n{runner.summary_table(results)}")
+            sources, level = targets, level + 1
+        return merge_datasets(sources, root, repo_id, source_session)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
 
 
 @contextlib.contextmanager
