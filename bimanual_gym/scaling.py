@@ -180,19 +180,30 @@ class MergeCost:
     episodes: int
     seconds: float
     shard_mb: float  # mean size of one shard dataset
+    how: str = "flat"  # or "tree N": merge_tree with fan-in N
+    workers: int = 1
 
 
 SHORT_STEPS = 10  # steps of the merge benchmark's one-episode shards
 
 
 def merge_costs(
-    counts: Sequence[int] = (1, 10, 100), steps: int = SHORT_STEPS, env_id: str = ENV_ID
+    counts: Sequence[int] = (1, 10, 100),
+    steps: int = SHORT_STEPS,
+    env_id: str = ENV_ID,
+    tree_workers: int = 2,
+    fan_in: int = 16,
 ) -> list[MergeCost]:
     """Merge 1, 10, 100 small shard datasets (one ``steps``-step episode each, no camera)
-    with :func:`bimanual_gym.demos.collect.merge_datasets` (lerobot's aggregate_datasets)."""
+    with :func:`bimanual_gym.demos.collect.merge_datasets` (lerobot's aggregate_datasets), and
+    the most of them with :func:`~bimanual_gym.demos.collect.merge_tree` on ``tree_workers``
+    (Ray started, the shards built on its workers, before the clock)."""
     from bimanual_gym.demos import collect
 
     tmp = Path(tempfile.mkdtemp(prefix="bimanual_gym_merge_"))
+    ray = runner.require("ray", runner.EXTRA) if tree_workers > 1 else None
+    if ray is not None:
+        ray.init(num_cpus=tree_workers, include_dashboard=False, log_to_driver=False)
     try:
         n = max(counts)
         plan = collect.CollectPlan(
@@ -202,9 +213,9 @@ def merge_costs(
             env_kwargs={"max_episode_steps": steps},
             dataset=tmp / "all",
         )
-        config = runner.RunnerConfig(progress=True, desc="shards for the merge benchmark")
-        # The plan's shards, recorded and exported but not merged: the timed merges take the
-        # first k of them.
+        # The plan's shards, recorded and exported (on the workers, not timed) but not merged:
+        # the timed merges take the first k of them.
+        build = runner.RunnerConfig(workers=max(1, tree_workers), desc="shards to merge")
         shards = [collect.shard_dir(tmp / "session", k) / "lerobot" for k in range(n)]
         jobs = [
             runner.Job(
@@ -214,15 +225,27 @@ def merge_costs(
             )
             for k, seeds in enumerate(plan.shards(0))
         ]
-        runner.run(jobs, config)
-        size = np.mean([_mb(s) for s in shards])
+        runner.run(jobs, build)
+        size = float(np.mean([_mb(s) for s in shards]))
+        # lerobot's import and first use in this process, not timed (the workers that built
+        # the shards have theirs behind them already)
+        collect.merge_datasets(shards[:1], tmp / "warm-up", "local/merge_benchmark")
         out = []
         for k in counts:
             start = time.perf_counter()
             collect.merge_datasets(shards[:k], tmp / f"merged_{k}", "local/merge_benchmark")
-            out.append(MergeCost(k, k, time.perf_counter() - start, float(size)))
+            out.append(MergeCost(k, k, time.perf_counter() - start, size))
+        if ray is not None and n > fan_in:
+            config = runner.RunnerConfig(workers=tree_workers, progress=False)
+            start = time.perf_counter()
+            collect.merge_tree(shards, tmp / "tree", "local/merge_benchmark", config, fan_in)
+            out.append(
+                MergeCost(n, n, time.perf_counter() - start, size, f"tree {fan_in}", tree_workers)
+            )
         return out
     finally:
+        if ray is not None:
+            ray.shutdown()
         shutil.rmtree(tmp, ignore_errors=True)
 
 
@@ -274,7 +297,7 @@ def measure(
         for w in workers:
             vec.append(vector_rate("shared memory", w, envs_per_worker, env_id))
             vec.append(vector_rate("gymnasium async", w, 1, env_id))
-    merge = merge_costs(merge_counts, env_id=env_id)
+    merge = merge_costs(merge_counts, env_id=env_id, tree_workers=max(workers))
     size = session_mb_per_episode(env_id)
     return ScalingReport(os.cpu_count() or 1, load_before, os.getloadavg(), rates, vec, merge, size)
 
@@ -330,15 +353,18 @@ def report_markdown(
         "",
         "## Merging shard datasets (lerobot aggregate_datasets + our metadata)",
         "",
-        "| shards | seconds | per shard [s] |",
-        "|---|---|---|",
+        "| shards | merge | workers | seconds | per shard [s] |",
+        "|---|---|---|---|---|",
     ]
     for m in r.merge:
-        lines.append(f"| {m.shards} | {m.seconds:.2f} | {m.seconds / m.shards:.3f} |")
+        lines.append(
+            f"| {m.shards} | {m.how} | {m.workers} | {m.seconds:.2f} | {m.seconds / m.shards:.3f} |"
+        )
     base = by_workers[base_w]
     per_ep = base_w / base_med  # core-seconds per episode
     rss = max(x.max_rss_mb for x in r.runner)
-    per_shard = r.merge[-1].seconds / r.merge[-1].shards
+    flat = [m for m in r.merge if m.how == "flat"]
+    per_shard = flat[-1].seconds / flat[-1].shards
     steps = np.mean([x.steps / x.episodes for x in base])
     shards = total // 10
     cores = nodes * cores_per_node
