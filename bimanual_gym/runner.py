@@ -91,7 +91,8 @@ class JobResult:
 
 @dataclass(frozen=True)
 class RunnerConfig:
-    """Where jobs run (module docstring). ``max_retries``: re-runs of a job whose worker died;
+    """Where jobs run (module docstring): ``workers`` local CPUs, unless ``ray_address`` names a
+    cluster (then its CPUs). ``max_retries``: re-runs of a job whose worker died;
     ``partial``: a JSON Lines file of results as they arrive (none: no file); ``window``: jobs
     in flight per CPU of the Ray cluster (bounds the driver's memory for long lists)."""
 

@@ -46,6 +46,7 @@ from bimanual_gym.demos.recording import SESSION_FILE, episode_paths, load_sessi
 STAGING = ".collect"
 PLAN_FILE = "plan.json"
 SHARD_FILE = "shard.json"
+MERGED_FILE = "merged"  # in a shard folder: its episodes are in the session
 
 
 @dataclass(frozen=True)
@@ -212,12 +213,6 @@ def _open_plan(plan: CollectPlan, out: Path) -> int:
     return first
 
 
-def pending_plan(out: str | os.PathLike) -> dict[str, Any] | None:
-    """The options of an interrupted collect in ``out`` (None when there is none)."""
-    path = Path(out) / STAGING / PLAN_FILE
-    return json.loads(path.read_text())["options"] if path.exists() else None
-
-
 def collect(
     plan: CollectPlan, out: str | os.PathLike, config: runner.RunnerConfig | None = None
 ) -> CollectResult:
@@ -274,9 +269,6 @@ def collect(
         jobs=tuple(ran),
         first_index=first,
     )
-
-
-MERGED_FILE = "merged"
 
 
 def _merge_ready(out: Path, results: Mapping[int, ShardResult], n: int, merged: int) -> int:
