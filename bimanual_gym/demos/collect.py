@@ -187,6 +187,25 @@ def _load_shard(path: Path) -> ShardResult:
     )
 
 
+def _check_setup(plan: CollectPlan) -> None:
+    """Build the plan's recorder here once and take its first frame, so that a setup error (bad
+    env kwargs, an unknown camera, no OpenGL) is raised as itself before any job, instead of
+    failing every shard on the workers."""
+    import tempfile
+
+    from bimanual_gym.demos.recording import SessionRecorder
+    from bimanual_gym.demos.scripted import make_env
+
+    with tempfile.TemporaryDirectory(prefix="bimanual_gym_check_") as tmp:
+        env = make_env(plan.env_id, None, plan.strategy, **dict(plan.env_kwargs))
+        recorder = SessionRecorder(env, tmp, plan.camera, plan.width, plan.height)
+        try:
+            recorder.reset(seed=plan.seed)
+        finally:
+            recorder.discard_episode()
+            recorder.close()
+
+
 class PlanMismatchError(ValueError):
     """``out`` holds an interrupted collect of another plan."""
 
@@ -227,6 +246,7 @@ def collect(
         from bimanual_gym.demos import lerobot_export
 
         lerobot_export._refuse_existing(Path(plan.dataset), overwrite=False)
+    _check_setup(plan)
     first = _open_plan(plan, out)
     shards = plan.shards(first)
     results: dict[int, ShardResult] = {}
