@@ -124,7 +124,8 @@ class SharedMemoryVectorEnv(VectorEnv):
     ``i * workers // num_envs`` (contiguous blocks, as even as they divide). ``info_keys``:
     only these keys of each sub-env's info (none: all of them). ``context``: the
     multiprocessing start method (``"spawn"`` by default: MuJoCo's rendering contexts and
-    threads do not survive ``fork``).
+    threads do not survive ``fork``), so ``env_fns`` must pickle (module-level functions or
+    objects such as :func:`make_shared_memory_vec`'s, not lambdas).
     """
 
     def __init__(
