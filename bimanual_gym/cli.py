@@ -160,12 +160,13 @@ def _env_kwargs(path: Path | None, env_id: str) -> dict:
 
 def cmd_collect(args: argparse.Namespace) -> int:
     """Record into ``args.out``; a folder this run created is removed again when the run fails
-    before it saved an episode (a wrong source, a missing device)."""
+    before it saved an episode or a complete shard (a wrong source, a missing device)."""
     created = not args.out.exists()
     try:
         return _collect(args)
     except BaseException:
-        if created and args.out.is_dir() and not any(args.out.glob("episode_*.npz")):
+        kept = [*args.out.glob("episode_*.npz"), *args.out.glob(".collect/shard_*/shard.json")]
+        if created and args.out.is_dir() and not kept:  # nothing recorded, nothing to resume
             shutil.rmtree(args.out)
         raise
 
@@ -176,8 +177,6 @@ def _collect(args: argparse.Namespace) -> int:
         STRATEGIES,
         default_strategy,
         make_env,
-        run_episode,
-        scripted_operator,
     )
 
     _check_env_id(args.env)
@@ -188,38 +187,54 @@ def _collect(args: argparse.Namespace) -> int:
     if kind != STRATEGIES[default_strategy(args.env)].interface:
         valid = [n for n, s in STRATEGIES.items() if s.interface != kind]
         raise CliError(f"strategy {args.strategy!r} does not apply to {args.env}; use {valid}")
-    source = None if args.source == "scripted" else _open_source(args.source, args)
+    env_kwargs = _env_kwargs(args.env_kwargs, args.env)
+    if args.source == "scripted":
+        return _collect_scripted(args, env_kwargs)
+    if args.workers != 1 or args.ray_address is not None or args.dataset is not None:
+        raise CliError("--workers, --ray-address and --dataset are for --source scripted")
+    source = _open_source(args.source, args)
     env = SessionRecorder(
-        make_env(args.env, None, args.strategy, **_env_kwargs(args.env_kwargs, args.env)),
+        make_env(args.env, None, args.strategy, **env_kwargs),
         args.out,
         camera=args.camera,
         width=args.width,
         height=args.height,
     )
-    if source is not None:
-        return _collect_from_source(args, env, source)
-    first = env.next_index
-    successes = 0
+    return _collect_from_source(args, env, source)
+
+
+def _collect_scripted(args: argparse.Namespace, env_kwargs: dict) -> int:
+    """The simulated operator's episodes in shards on the runner (demos/collect.py)."""
+    from bimanual_gym import runner
+    from bimanual_gym.demos import collect
+
+    plan = collect.CollectPlan(
+        env_id=args.env,
+        episodes=args.episodes,
+        seed=args.seed,
+        strategy=args.strategy,
+        env_kwargs=env_kwargs,
+        camera=args.camera,
+        width=args.width,
+        height=args.height,
+        shard_episodes=args.shard_episodes,
+        dataset=args.dataset,
+        repo_id=args.repo_id,
+        float_dtype=args.dtype,
+    )
+    partial = args.out / collect.STAGING / "results.jsonl"
+    config = runner.config_from_args(args, "collect", partial=partial)
     try:
-        for i in _progress(range(args.episodes), args.episodes, "collect"):
-            seed = args.seed + first + i
-            result = run_episode(env, scripted_operator(env, args.strategy, seed), seed)
-            successes += result.success
+        result = collect.collect(plan, args.out, config)
     except KeyboardInterrupt:
-        env.discard_episode()
-        env.close()
         print(
-            f"interrupted: {env.next_index - first} new episode(s) saved in {args.out}; "
-            f"the one in progress was discarded",
+            f"interrupted: the complete shards are kept in {args.out / collect.STAGING} (the "
+            f"episodes in progress were discarded); rerun the same command to resume",
             file=sys.stderr,
         )
         return 130
-    env.close()
-    print(
-        f"{args.episodes} episode(s) recorded in {args.out} "
-        f"({successes} successful; session now holds {env.next_index})"
-    )
-    return 0
+    print(collect.summary(result))
+    return 1 if runner.failures(result.jobs) or result.failures else 0
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -339,13 +354,27 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    from bimanual_gym import runner
     from bimanual_gym.learning import evaluate, train
 
-    rows = [train.evaluate_checkpoint(c, args.episodes, args.seed) for c in args.checkpoints]
-    table = evaluate.results_table(rows, train.table_metrics(rows[0]))
-    print(table)
+    partial = None if args.out is None else args.out / "episodes.jsonl"
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
+    if partial is not None and partial.exists():
+        partial.unlink()  # this run's episodes, as they finish
+    rows = evaluate.evaluate_checkpoints(
+        args.checkpoints,
+        args.episodes,
+        args.seed,
+        runner.config_from_args(args, "evaluate", partial=partial),
+    )
+    table = evaluate.results_table(rows, train.table_metrics(rows[0]))
+    print(table)
+    for row in rows:
+        for e in row["errors"]:
+            last = e["error"].strip().splitlines()[-1]
+            print(f"raised: {row['checkpoint']} seed {e['seed']}: {last}", file=sys.stderr)
+    if args.out is not None:
         (args.out / "results.md").write_text(table + "\n")
         (args.out / "results.json").write_text(json.dumps(rows, indent=1))
     return 0
@@ -409,7 +438,14 @@ def _add_learning_commands(sub) -> None:
     p.add_argument("--episodes", type=int, default=100, help="seeded test episodes per policy")
     p.add_argument("--seed", type=int, default=200_000, help="first seed")
     p.add_argument("--out", type=Path, default=None, help="write results.md/json here")
+    runner_arguments(p)
     p.set_defaults(func=cmd_evaluate)
+
+
+def runner_arguments(parser: argparse.ArgumentParser) -> None:
+    from bimanual_gym.runner import add_arguments
+
+    add_arguments(parser)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -485,6 +521,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--width", type=int, default=128, help="recorded camera width [px]")
     p.add_argument("--height", type=int, default=96, help="recorded camera height [px]")
+    runner_arguments(p)
+    p.add_argument(
+        "--shard-episodes",
+        type=int,
+        default=10,
+        help="scripted: episodes per shard (a runner job, its own session and dataset; the "
+        "unit an interrupted collect resumes from)",
+    )
+    p.add_argument(
+        "--dataset",
+        type=Path,
+        default=None,
+        help="scripted: also write these episodes as one LeRobot v3.0 dataset here, merged "
+        "from the shards' ([lerobot] extra); none: the session only",
+    )
+    p.add_argument("--repo-id", default="local/bimanual_gym", help="--dataset's LeRobot repo id")
+    p.add_argument(
+        "--dtype",
+        choices=("float64", "float32"),
+        default="float32",
+        help="--dataset's float features (as for export)",
+    )
     p.set_defaults(func=cmd_collect)
 
     p = sub.add_parser(
