@@ -8,6 +8,7 @@ import argparse
 from pathlib import Path
 
 import bimanual_gym
+from bimanual_gym import runner
 from bimanual_gym.policies.human_model import PARAMETER_SOURCES
 from bimanual_gym.studies import strategies_000 as study
 
@@ -30,6 +31,7 @@ def main() -> None:
     parser.add_argument(
         "--factors", nargs="+", type=float, default=[0.5, 1.5], help="sensitivity: factors"
     )
+    runner.add_arguments(parser)  # --workers (1: in process), --ray-address
     args = parser.parse_args()
     available = {i.split("/")[1].removesuffix("-v0") for i in bimanual_gym.env_ids()}
     tasks = args.tasks or [t for t in study.TASKS if t in available]
@@ -45,12 +47,21 @@ def main() -> None:
             tasks=tasks,
             seed=args.seed,
             on_row=lambda rows: study.write_sensitivity(rows, args.out, tasks),
+            workers=args.workers,
+            ray_address=args.ray_address,
         )
         path = study.write_sensitivity(rows, args.out, tasks)
         print(path.read_text())
         print(f"sensitivity: {path}")
         return
-    subjects, blocks = study.run_study(args.subjects, tasks, seed=args.seed)
+    subjects, blocks = study.run_study(
+        args.subjects,
+        tasks,
+        seed=args.seed,
+        workers=args.workers,
+        ray_address=args.ray_address,
+        partial=args.out / "blocks.partial.jsonl",
+    )
     trace_task = "BoxTilt" if "BoxTilt" in tasks else tasks[0]
     paths = study.write_outputs(subjects, blocks, args.out, trace_task)
     print(paths["summary"].read_text())

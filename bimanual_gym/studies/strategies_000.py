@@ -162,24 +162,53 @@ def run_study(
     seed: int = 0,
     progress: bool = True,
     budget_s: float = BUDGET_S,
+    workers: int = 1,
+    ray_address: str | None = None,
+    partial: Path | None = None,
 ) -> tuple[list[OperatorParams], list[Block]]:
-    """Every subject x task x strategy block (000's design, order fixed: no learning here)."""
+    """Every subject x task x strategy block (000's design, order fixed: no learning here), one
+    runner job per block (:mod:`bimanual_gym.runner`: in process for ``workers=1``, else on
+    ``workers`` local cores or the Ray cluster at ``ray_address``); the blocks come back in the
+    same order and with the same numbers whatever the split. A block that raises is reported on
+    stderr with its subject and seed and left out."""
+    from bimanual_gym import runner
+
     if n_subjects < 1:
         raise ValueError("n_subjects must be >= 1")
     subjects = sample_population(n_subjects, np.random.default_rng(seed))
-    blocks = []
-    total = n_subjects * len(tasks) * len(strategies)
-    for task in tasks:
-        for name in strategies:
-            for i, params in enumerate(subjects):
-                blocks.append(run_block(task, name, i, params, 1000 * (i + 1), budget_s=budget_s))
-                if progress:
-                    b = blocks[-1]
-                    print(
-                        f"[{len(blocks)}/{total}] {task:13s} {name:10s} subject {i}: "
-                        f"n_s = {b.n_s} of {b.attempts} {b.failures or ''}",
-                        file=sys.stderr,
-                    )
+    jobs = [
+        runner.Job(
+            run_block,
+            {
+                "task": task,
+                "strategy_name": name,
+                "subject": i,
+                "params": params,
+                "first_seed": 1000 * (i + 1),
+                "budget_s": budget_s,
+            },
+            seed=1000 * (i + 1),
+            label=f"{task} {name} subject {i}",
+        )
+        for task in tasks
+        for name in strategies
+        for i, params in enumerate(subjects)
+    ]
+    config = runner.RunnerConfig(
+        workers=workers, ray_address=ray_address, progress=progress, desc="blocks", partial=partial
+    )
+    results = runner.run(jobs, config)
+    for r in runner.failures(results):
+        last = (r.error or "").strip().splitlines()[-1:] or ["?"]
+        print(f"block failed: {r.label} (seed {r.seed}): {last[0]}", file=sys.stderr)
+    blocks = [r.value for r in results if r.ok]
+    if progress:
+        for b in blocks:
+            print(
+                f"{b.task:13s} {b.strategy:10s} subject {b.subject}: "
+                f"n_s = {b.n_s} of {b.attempts} {b.failures or ''}",
+                file=sys.stderr,
+            )
     return subjects, blocks
 
 
@@ -458,6 +487,20 @@ def sensitivity_effects(reps: Sequence[Repetition], budget_s: float = BUDGET_S) 
     return out
 
 
+def _repetitions(
+    task: str, strategy_name: str, subject: int, params: OperatorParams, repetitions: int
+) -> list[Repetition]:
+    """``repetitions`` repetitions of one subject on one task and strategy (a runner job)."""
+    env = make_env(env_id(task), params, strategy_name)
+    try:
+        return [
+            run_repetition(env, subject, params, strategy_name, 1000 * (subject + 1) + j)
+            for j in range(repetitions)
+        ]
+    finally:
+        env.close()
+
+
 def sensitivity(
     parameters: Sequence[str] = tuple(PARAMETER_SOURCES),
     factors: Sequence[float] = (0.5, 1.5),
@@ -467,28 +510,48 @@ def sensitivity(
     seed: int = 0,
     progress: bool = True,
     on_row: Callable[[list[dict]], object] | None = None,
+    workers: int = 1,
+    ray_address: str | None = None,
 ) -> list[dict]:
     """Every human-model parameter scaled by each factor in turn (the population around the
     scaled base subject; the same subjects' other traits and the same episode seeds, so the
     rows differ only by the parameter): the headline effects of :func:`sensitivity_effects`
     for ``repetitions`` repetitions per subject, task and strategy. The first row is the
     unscaled model. ``on_row`` is called with the rows so far after each one (a long run
-    can write its table as it goes)."""
+    can write its table as it goes). The cells of a row run on the runner (``workers``,
+    ``ray_address`` as in :func:`run_study`)."""
+    from bimanual_gym import runner
+
     configs = [("(none)", 1.0)] + [(p, f) for p in parameters for f in factors]
     rows = []
     for k, (name, factor) in enumerate(configs):
         base = OperatorParams() if name == "(none)" else scaled(OperatorParams(), name, factor)
         subjects = sample_population(n_subjects, np.random.default_rng(seed), base)
-        reps = []
-        for task in tasks:
-            for strategy_name in STRATEGY_NAMES:
-                for i, params in enumerate(subjects):
-                    env = make_env(env_id(task), params, strategy_name)
-                    for j in range(repetitions):
-                        reps.append(
-                            run_repetition(env, i, params, strategy_name, 1000 * (i + 1) + j)
-                        )
-                    env.close()
+        jobs = [
+            runner.Job(
+                _repetitions,
+                {
+                    "task": task,
+                    "strategy_name": strategy_name,
+                    "subject": i,
+                    "params": params,
+                    "repetitions": repetitions,
+                },
+                seed=1000 * (i + 1),
+                label=f"{name} x{factor} {task} {strategy_name} subject {i}",
+            )
+            for task in tasks
+            for strategy_name in STRATEGY_NAMES
+            for i, params in enumerate(subjects)
+        ]
+        config = runner.RunnerConfig(
+            workers=workers, ray_address=ray_address, progress=False, desc="cells"
+        )
+        results = runner.run(jobs, config)
+        for r in runner.failures(results):
+            last = (r.error or "").strip().splitlines()[-1:] or ["?"]
+            print(f"cell failed: {r.label} (seed {r.seed}): {last[0]}", file=sys.stderr)
+        reps = [rep for r in results if r.ok for rep in r.value]
         rows.append({"parameter": name, "factor": factor, **sensitivity_effects(reps)})
         if progress:
             r = rows[-1]
