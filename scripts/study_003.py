@@ -7,6 +7,7 @@ import argparse
 import os
 from pathlib import Path
 
+from bimanual_gym.envs.whiteboard_cell.magnets import DETACH_FORCE_N
 from bimanual_gym.studies import assistance_003 as study
 
 
@@ -17,11 +18,21 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--out", type=Path, default=Path("outputs/study_003"))
+    parser.add_argument(
+        "--detach-force",
+        type=float,
+        default=DETACH_FORCE_N,
+        help=f"the magnets' limit [N]; {DETACH_FORCE_N:g} is calibrated on 003's outcomes",
+    )
     args = parser.parse_args()
     if args.subjects < 1:
         parser.error("--subjects must be >= 1")
-    subjects, trials = study.run_study(args.subjects, args.tasks, args.seed, args.workers)
-    paths = study.write_outputs(subjects, trials, args.out)
+    if not args.detach_force > 0.0:
+        parser.error("--detach-force must be > 0")
+    subjects, trials = study.run_study(
+        args.subjects, args.tasks, args.seed, args.workers, detach_force_n=args.detach_force
+    )
+    paths = study.write_outputs(subjects, trials, args.out, args.detach_force)
     print(paths["summary"].read_text())
     for name, path in paths.items():
         print(f"{name}: {path}")

@@ -7,9 +7,10 @@ eraser, a 6 axes force-torque sensor", "a pattern was painted on the surface of 
 * **T1, ``WhiteboardPose-v0``**: bring the whiteboard from its start pose to the reference pose
   p_d = [0.613, −0.022, 0.201] m, o_d = [2.5, −0.5, −0.7] rad (003 §V) with the Falcon.
 * **T2, ``WhiteboardWipe-v0``**: the board held at the reference pose, wipe the pattern with the
-  eraser through the Omni; ink goes where the eraser passes pressing with 5 to 15 N (003 §IV-A.2:
-  "absolute force above 5 N to start cleaning ... below 15 N to avoid risk of pulling the
-  magnetic whiteboard apart"); the board falls if its magnets let go.
+  eraser through the Omni; ink wears off where the eraser slides pressing hard enough
+  (Preston's law; 003 §IV-A.2's "absolute force above 5 N to start cleaning ... below 15 N to
+  avoid risk of pulling the magnetic whiteboard apart" is the operators' instruction and a
+  metric, not what wipes); the board falls if its magnets let go.
 * **``WhiteboardClean-v0``**: both, one operator on both devices.
 
 Our readings, where 003 is silent (each is a config field):
@@ -25,12 +26,13 @@ Our readings, where 003 is silent (each is a config field):
   (``tests/test_whiteboard.py`` checks both to 1 %). The right arm waits parked, clear of the
   board's sweep (a board turned near the target reaches 19 cm from its centre); in T2 alone it
   starts with the eraser 18 cm off the board, facing it.
-* **Magnets** (``detach_force_n`` = 32 N, inferred from 003's F_max and drop counts): the weld
+* **Magnets** (``detach_force_n`` = 32 N, calibrated on 003's F_max and drop counts): the weld
   holding the board breaks when the force it carries along the board normal exceeds it
   (:mod:`~bimanual_gym.envs.whiteboard_cell.magnets`; a change of MuJoCo state, not of the model).
-* **Ink**: a wave 4 cm thick across the board, 1 cm cells, wiped under the eraser face pressing
-  within the force bounds (:mod:`~bimanual_gym.envs.whiteboard_cell.ink`). 003's wiped surface
-  was graded by eye; ours counts cells.
+* **Ink**: a wave 4 cm thick across the board, 1 cm cells, worn off by the felt in contact
+  (pressure over the touching area, sliding distance;
+  :mod:`~bimanual_gym.envs.whiteboard_cell.ink`). 003's wiped surface was graded by eye; ours
+  counts cells.
 * **Force** (003 eq. 24-27): the right flange F/T after gravity compensation, the force the
   environment applies to the tool in the sensor frame: compression is F_z < 0, as in 003
   (:mod:`~bimanual_gym.envs.whiteboard_cell.tool_wrench`).
@@ -325,18 +327,17 @@ class Whiteboard:
         if ep.attached and r.magnet_force_n > c.detach_force_n:
             self._magnets.release(data)  # the magnets let go; the board falls
             ep.attached = False
-        lo, hi = c.metrics.force_bounds_n
         fz = -float(r.force_n[2])
-        if r.contact and lo <= fz <= hi:
-            self._ink.wipe(
-                model,
-                self._ink.under_eraser(
-                    r.board_pos,
-                    data.xmat[self._board_body].reshape(3, 3),
-                    r.eraser_pos,
-                    data.site_xmat[self._eraser_site].reshape(3, 3),
-                ),
-            )
+        # Wear from the contact (pressure, felt area, sliding), not from 003's force bounds.
+        self._ink.wipe(
+            model,
+            r.board_pos,
+            data.xmat[self._board_body].reshape(3, 3),
+            r.eraser_pos,
+            data.site_xmat[self._eraser_site].reshape(3, 3),
+            fz,
+            r.contact,
+        )
         engaged = {
             side: bool(getattr(state, "engaged", False)) for side, state in (operator or {}).items()
         }

@@ -3,9 +3,29 @@
 It emits the 15 raw device channels (:mod:`~bimanual_gym.interface.haptic_teleop`) from what it
 sees and feels, the way 003's subjects worked: look, move, look again.
 
+**What the operator perceives** (the same code whatever the condition; nothing read from
+``mjData``): (i) what the devices render, ``haptic/{falcon,omni}/force`` of the observation — the
+hands yield to it and the right hand feels the Omni's force; (ii) the GUI's force graph
+(003 §IV-D, Fig. 8), only when a :class:`~bimanual_gym.wrappers.ForceGraphGui` is in the env's
+wrapper chain: glances at the F_z it plots every ``visual_force_period_s``, seen
+``reaction_delay_s`` late with ``visual_force_noise_n``; (iii) vision of the scene through
+:mod:`bimanual_gym.policies.perception`'s noise model (:class:`GuiViews`: 003's GUI shows the
+robot's workspace through Baxter's front camera and a top view of the virtual model "for depth
+sensing", each a :class:`~bimanual_gym.policies.perception.Vision`, the two estimates of a point
+fused by their covariances, tracked by
+:class:`~bimanual_gym.policies.perception.VisualTracker`): the board's pose (three of its
+points), the target's ghost, the ink still showing. The force the operator believes the eraser
+applies is the last glance at the graph plus the change in the felt force since
+(``felt_force_gain`` × the rendered force along the board normal): without the Omni rendering
+the estimate is the glances alone, without the graph the felt force alone. What the operator
+knows beyond that, by name: the device maps it has practised (the Falcon's scales, the Omni's
+joint map, an internal model of Baxter's right arm for the stylus's joint angles) and the
+posture its hands start in (the interface maps the devices' start onto the robots', as
+:func:`~bimanual_gym.policies.perception.own_hand_poses` for 000).
+
 **Falcon, T1 (place the board).** Corrective submovements (the intermittent control of human
-aiming, Meyer et al. 1988): perceive the board's pose error (visual noise: a Weber fraction plus
-a floor), plan a minimum-jerk handle movement correcting ``aim_gain`` of it (amplitude noise
+aiming, Meyer et al. 1988): perceive the board's pose error (board and ghost as seen), plan a
+minimum-jerk handle movement correcting ``aim_gain`` of it (amplitude noise
 ``aim_noise``), execute in ``submovement_s``, watch ``dwell_s``, repeat. Position mode first,
 then orientation one Euler axis at a time (the axis with the largest perceived error: 003's
 map moves each handle axis along one Euler angle) — where the hand leaks into the two other
@@ -22,14 +42,12 @@ brings the handle to the far side of the axis that ran out, presses again. Done 
 perceived errors are within tolerance: the deadman is released.
 
 **Omni, T2 (wipe).** Plans eraser poses on the board (approach, find contact, sweep passes along
-the board covering the pattern, then scrub the ink still visible), turns them into Omni joint
+the board covering the pattern, again while less than ``resweep_below_pct`` of it looks wiped,
+then scrub the ink still visible), turns them into Omni joint
 angles the way a user of 003's joint map does (Baxter's right-arm inverse kinematics with e0
 held, then eq. 15 inverted: q_p = E^T (q_d − f)), and regulates the pressing depth to hold
-``target_force_n`` with an integral law on the force it perceives. Force perception is the
-difference assistance makes: with the Omni rendering the F/T force the operator feels it
-(``haptic_delay_s``, ``haptic_force_noise_n``); without, it reads 003's GUI force graph
-(``visual_force_period_s`` between glances, the visual ``reaction_delay_s``,
-``visual_force_noise_n``).
+``target_force_n`` with an integral law on the force it perceives (above: felt with
+``haptic_delay_s`` and ``haptic_force_noise_n`` when the Omni renders it, else glanced at).
 
 **Both hands are compliant** (``hand_stiffness_*``, a first-order hand with
 ``hand_time_constant_s``): whatever force a device renders displaces its handle by F / k — the
@@ -44,6 +62,12 @@ Motor noise: tremor on the Falcon handle, joint noise on the Omni (correlated ov
 alignment with the board, 003 eq. 28-29). The operator tracks the board's pose as it sees it,
 low-passed over ``board_tracking_s``: it does not chase the millimetres the board yields when
 pressed (a 1 s tracker made the force loop four times stiffer than the arms are).
+
+**Calibrated constants.** Every default here is a literature value or our choice (stated
+where it is set), except those of :data:`CALIBRATED`, set by trial against 003's outcomes:
+they are no evidence for 003's effects on their own. The magnets' 32 N
+(``envs/whiteboard_cell/magnets.py``) is calibrated on 003's outcomes too;
+``scripts/study_003.py --detach-force`` reruns the study at another value.
 """
 
 from __future__ import annotations
@@ -54,13 +78,14 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 
-from bimanual_gym.envs.whiteboard_cell.scene import ERASER_STANDOFF_M
+from bimanual_gym.envs.whiteboard_cell.scene import BOARD_HALF_M, ERASER_STANDOFF_M
 from bimanual_gym.geometry import mat_to_quat, quat_to_mat, quat_wxyz_to_rpy, wrap_to_pi
 from bimanual_gym.interface.haptic.channels import (
     BAXTER_HELD_JOINT,
     FALCON_WORKSPACE_M,
     OMNI_JOINT_RANGES_RAD,
 )
+from bimanual_gym.policies.perception import Vision, VisionParams, VisualTracker, scene_truth
 from bimanual_gym.robots.ik import solve_ik
 from bimanual_gym.trajectory import min_jerk
 
@@ -68,13 +93,27 @@ FALCON_REACH_M = 0.045  # the handle's comfortably usable half-range
 REACH_S = 3.0  # the eraser's move from a parked arm to its stand-off
 MAX_DEPTH_M = 0.08  # how far past the board surface the operator ever means the eraser
 CLUTCH_TO_M = 0.035  # where a clutching hand puts the handle, on the axes that ran out
+# 003's GUI top view of the virtual model (§IV-D: "a top view perspective ... also for depth
+# sensing"): our choice, 1.3 m above the board's target, looking down.
+TOP_VIEW_EYE_M = (0.6, 0.0, 1.5)
+# The parameters of HapticOperatorParams set by trial against 003's (qualitative) outcomes
+# rather than from a measurement, with the outcome each one was set against (the repository's
+# history: each was changed after a simulated run was compared with 003). The others are
+# literature values or our choices, said where they are set.
+CALIBRATED = {
+    "ori_coupling": "003 §IV-C.1: 'the three rotations were highly coupled' (no figure)",
+    "omni_gimbal_noise_rad": "003 Fig. 13's misalignment (raised 0.02 -> 0.05 rad; no figure)",
+    "wipe_speed_m_s": "a careful wipe (lowered 0.02 -> 0.01 m/s; 003 gives no speed)",
+}
 
 
 @dataclass(frozen=True)
 class HapticOperatorParams:
     """One simulated subject of 003's study. Lengths [m], times [s], angles [rad], forces [N].
 
-    Defaults: a careful adult. Visual reaction 0.25 s; kinesthetic (force) reaction ≈ 60 ms
+    Defaults: a careful adult (vision: :class:`~bimanual_gym.policies.perception.VisionParams`'
+    defaults; those set against 003's outcomes are listed in :data:`CALIBRATED`). Visual
+    reaction 0.25 s; kinesthetic (force) reaction ≈ 60 ms
     (long-latency stretch reflexes, 50-100 ms); hand stiffness holding a stylus or a ball grip
     300-500 N/m (relaxed-grip endpoint stiffness of the human hand, Hogan 1985 and later
     measurements: a few hundred N/m); submovements 0.6-1 s; visual position acuity a few mm at
@@ -89,8 +128,7 @@ class HapticOperatorParams:
     omni_scale: float = 2.8
     submovement_s: float = 0.8
     dwell_s: float = 0.5
-    settle_speed_m_s: float = 0.02
-    settle_rate_rad_s: float = 0.05
+    settle_speed_m_s: float = 0.02  # of any of the board's seen points
     settle_max_s: float = 2.0
     aim_gain: float = 0.85
     aim_noise: float = 0.12
@@ -99,9 +137,6 @@ class HapticOperatorParams:
     ori_clear_spread_rad: float = 0.1
     pos_tolerance_m: float = 0.012
     ori_tolerance_rad: float = 0.05
-    perception_pos_m: float = 0.003
-    perception_ori_rad: float = 0.02
-    perception_rel: float = 0.08
     tremor_m: float = 0.0002
     omni_joint_noise_rad: float = 0.0015
     omni_gimbal_noise_rad: float = 0.05
@@ -116,7 +151,13 @@ class HapticOperatorParams:
     visual_force_period_s: float = 0.5
     visual_force_noise_n: float = 1.5
     haptic_force_noise_n: float = 0.4
+    # The subject's learned reading of the Omni's force (N at the eraser per N felt), practised
+    # against the GUI before the trials: 1 / the assistance's force_scale of 0.2 (our choice).
+    felt_force_gain: float = 5.0
     satisfied_wiped_pct: float = 97.0
+    # Below this share wiped after the sweeps the operator sweeps the board again rather than
+    # scrubbing spot by spot (our choice: a pass leaves a film where it pressed lightly).
+    resweep_below_pct: float = 85.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -170,6 +211,85 @@ class _Noise:
         return self.x
 
 
+class GuiViews:
+    """003's GUI views of the workcell (§IV-D): Baxter's front (chest) camera and the top view
+    of the virtual model, one :class:`~bimanual_gym.policies.perception.Vision` each (the eye
+    at the camera). A point is seen in both and the two estimates combined by their
+    covariances (depth std along each line of sight, direction std across it): the top view
+    gives the depth the front camera judges worst. Duck-types a ``Vision`` for
+    :class:`~bimanual_gym.policies.perception.VisualTracker` (``params``, ``see``)."""
+
+    def __init__(self, front_eye: np.ndarray, rng: np.random.Generator) -> None:
+        self.params = VisionParams(eye_pos=tuple(float(v) for v in front_eye))
+        top = replace(self.params, eye_pos=TOP_VIEW_EYE_M)
+        self.views = [Vision(self.params, rng), Vision(top, rng)]
+
+    def see(self, point: np.ndarray, gaze: np.ndarray | None = None) -> np.ndarray:
+        info = np.zeros((3, 3))
+        weighted = np.zeros(3)
+        for view in self.views:
+            seen = view.see(point, gaze)
+            ray = np.asarray(point, float) - view.eye
+            dist = float(np.linalg.norm(ray))
+            u = ray / dist
+            depth_std, direction_std = view.std(point, gaze)
+            across = max(dist * math.tan(direction_std), 1e-9)
+            uu = np.outer(u, u)
+            inv = uu / max(depth_std, 1e-9) ** 2 + (np.eye(3) - uu) / across**2
+            info += inv
+            weighted += inv @ seen
+        return np.linalg.solve(info, weighted)
+
+
+# The board's points the operator watches (board frame): its centre and the middles of two
+# edges, from which a frame is built (the ghost's outline shows the same three).
+_BOARD_POINTS = np.array(
+    [[0.0, 0.0, 0.0], [BOARD_HALF_M[0], 0.0, 0.0], [0.0, BOARD_HALF_M[1], 0.0]]
+)
+
+
+def _frame_from_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, rotation) of a board seen as its three watched points (Gram-Schmidt)."""
+    c = points[0]
+    x = points[1] - c
+    x /= np.linalg.norm(x)
+    y = points[2] - c
+    y -= (y @ x) * x
+    y /= np.linalg.norm(y)
+    return c, np.column_stack([x, y, np.cross(x, y)])
+
+
+class _SeenBoard:
+    """A board pose as the operator sees it: three points, each a VisualTracker (delay,
+    fixations); ``fixated`` is True at the steps a new fixation arrived."""
+
+    def __init__(self, views: GuiViews) -> None:
+        self.trackers = [VisualTracker(views) for _ in _BOARD_POINTS]
+        self.points: np.ndarray | None = None
+        self.previous: np.ndarray | None = None  # the fixation before
+        self.fixated = False
+
+    def update(self, t: float, pos: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        seen = np.array(
+            [tr.update(t, pos + R @ q) for tr, q in zip(self.trackers, _BOARD_POINTS, strict=True)]
+        )
+        self.fixated = self.points is None or not np.array_equal(seen, self.points)
+        if self.fixated:
+            self.previous, self.points = self.points, seen
+        return _frame_from_points(self.points)
+
+
+def _gui_shown(env) -> bool:
+    """Whether 003's force graph is on the operator's screen (a ForceGraphGui in the chain)."""
+    from bimanual_gym.wrappers.force_gui import ForceGraphGui
+
+    while env is not None:
+        if isinstance(env, ForceGraphGui):
+            return True
+        env = getattr(env, "env", None)
+    return False
+
+
 class HapticOperator:
     """Falcon + Omni operator for the whiteboard tasks (module docstring).
 
@@ -190,21 +310,39 @@ class HapticOperator:
         # The env's own channels lead the observation (wrappers append theirs).
         self.layout = u.observation_layout
         self.subtasks = list(u.task.subtasks)
-        # The devices that render their feedback in this trial (the assistance condition).
-        self.rendering = {d for layer in u.autonomy for d in getattr(layer, "devices", ())}
+        # 003's GUI: the force graph if the env shows it, the two camera views of the scene.
+        self.gui = _gui_shown(env)
+        front = u.model.cam_pos[u.model.camera("front").id]
+        self.views = GuiViews(front, self.rng)
+        self.board_seen = _SeenBoard(self.views)
+        self.ghost_seen = _SeenBoard(self.views)
         self.t = 0.0
         self.done = False
         self.falcon = _FalconHand(self, u)
         self.omni = _OmniHand(self, u)
         self.phase = self.subtasks[0]
         self._start_at = p.reaction_delay_s + 0.5
+        self.look()  # the first look at the scene, at the trial's start
 
     def obs(self, observation: np.ndarray, group: str) -> np.ndarray:
         """The channels of one observation group (what the operator sees or feels of it)."""
         return observation[self.layout.slice(group)]
 
+    def look(self) -> None:
+        """This step's look at the GUI's views: the board (from the task's observation: the
+        scene in front of the operator) and the target's ghost, as seen."""
+        u = self.env
+        truth = scene_truth(u, ("board/pos", "board/quat"))
+        self.board = self.board_seen.update(
+            self.t, truth["board/pos"], quat_to_mat(truth["board/quat"])
+        )
+        self.ghost = self.ghost_seen.update(
+            self.t, np.asarray(u.task.target_pos, float), quat_to_mat(u.task.target_quat)
+        )
+
     def act(self, observation: np.ndarray) -> np.ndarray:
         self.t += self.dt
+        self.look()
         active = self.t >= self._start_at and not self.done
         if active and self.phase == "pose" and self.falcon.update(observation):
             self.subtasks.remove("pose")
@@ -224,8 +362,6 @@ class _FalconHand:
         cfg = env.interface.falcon.config
         self.A = np.array(cfg.position_scale)
         self.C = np.array(cfg.orientation_scale)
-        self.target_pos = env.task.target_pos
-        self.target_rpy = quat_wxyz_to_rpy(env.task.target_quat)
         self.hand = np.zeros(3)  # where the hand means the handle to be
         self.handle = np.zeros(3)  # where the handle is (hand + compliance)
         self.deadman = 0.0
@@ -237,39 +373,33 @@ class _FalconHand:
         self.clutch: list | None = None
         self.tremor = _Noise(op.rng, 3, 0.1, op.dt)
         self.finished = False
-        self._prev_board: tuple[np.ndarray, np.ndarray] | None = None
         self.counts = {"position": 0, "orientation": 0, "clutch": 0, "switch": 0}
 
-    # What the operator sees (visual noise).
+    # What the operator sees: the board and the target's ghost through the GUI's views.
     def _perceive(self, observation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p, op = self.p, self.op
-        pos = op.obs(observation, "board/pos")
-        quat = op.obs(observation, "board/quat")
-        e_pos = self.target_pos - pos
-        e_pos = e_pos + op.rng.normal(size=3) * (
-            p.perception_pos_m + p.perception_rel * np.abs(e_pos)
+        (pos, R), (target_pos, target_R) = op.board, op.ghost
+        e_pos = target_pos - pos
+        e_rpy = wrap_to_pi(
+            quat_wxyz_to_rpy(mat_to_quat(target_R)) - quat_wxyz_to_rpy(mat_to_quat(R))
         )
-        e_rpy = wrap_to_pi(self.target_rpy - quat_wxyz_to_rpy(quat))
         # A rotation spread over several axes is hard to decompose by eye (003 §IV-C.1: users
         # "got confused and did not know how to compensate undesired rotations"): the error
         # off the largest axis blurs the judgement of every axis.
         spread = float(np.linalg.norm(e_rpy) - np.max(np.abs(e_rpy)))
         confusion = p.ori_confusion * max(0.0, spread - p.ori_clear_spread_rad)
-        e_rpy = e_rpy + op.rng.normal(size=3) * (
-            p.perception_ori_rad + p.perception_rel * np.abs(e_rpy) + confusion
-        )
+        e_rpy = e_rpy + op.rng.normal(size=3) * confusion
         return e_pos, e_rpy
 
     def _board_moving(self, observation: np.ndarray) -> bool:
-        op = self.op
-        pos = op.obs(observation, "board/pos").copy()
-        quat = op.obs(observation, "board/quat").copy()
-        prev, self._prev_board = self._prev_board, (pos, quat)
-        if prev is None:
+        """Whether the board's seen points moved faster than ``settle_speed_m_s`` between the
+        last two fixations."""
+        seen = self.op.board_seen
+        if seen.previous is None:
             return False
-        speed = float(np.linalg.norm(pos - prev[0])) / op.dt
-        turn = 2.0 * math.acos(min(1.0, abs(float(quat @ prev[1])))) / op.dt
-        return speed > self.p.settle_speed_m_s or turn > self.p.settle_rate_rad_s
+        gap = seen.trackers[0].vision.params.fixation_s
+        speed = np.linalg.norm(seen.points - seen.previous, axis=1) / gap
+        return bool(np.max(speed) > self.p.settle_speed_m_s)
 
     def update(self, observation: np.ndarray) -> bool:
         op, p = self.op, self.p
@@ -396,6 +526,9 @@ class _OmniHand:
         self.dof_ids = ids.dof_ids[self.keep]
         self.site = ids.site_id
         self.scratch = mujoco.MjData(env.model)
+        # Proprioception and the practised joint map: the stylus starts where the interface
+        # maps the right arm's start (module docstring), so the operator's internal model of
+        # the arm starts there (the scratch data is that model: its other joints never matter).
         self.q = np.array(env.data.qpos[ids.qpos_ids])  # Baxter right-arm joints intended
         self.scratch.qpos[:] = env.data.qpos
         self.deadman = 0.0
@@ -408,20 +541,27 @@ class _OmniHand:
         self.reach: tuple[float, np.ndarray, np.ndarray] | None = None  # t0, pos, quat at start
         self.xy = np.zeros(2)
         self.standoff = ERASER_STANDOFF_M
-        self.force_seen = 0.0
+        self.glanced = 0.0  # the force last read off the GUI's graph [N, compression > 0]
+        self.felt_at_glance = 0.0  # the felt force at the instant that glance saw
         self.next_glance = 0.0
-        self.force_history: list[tuple[float, float]] = []
+        self.felt_history: list[tuple[float, float]] = []
+        self.graph_history: list[tuple[float, float]] = []
+        # The painted pattern, seen once at the start (how many cells of ink there were).
+        self.ink_geoms = np.array(
+            [env.model.geom(f"ink{k}").id for k in range(len(env.task.pattern_xy))]
+        )
         self.push_back = np.zeros(3)
         self.board: tuple[np.ndarray, np.ndarray] | None = None
         self.finished = False
 
     # -- what the operator knows and feels ------------------------------------------------------
     def _board(self, observation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The board pose as the operator tracks it: seen, low-passed over ``board_tracking_s``
-        (an operator does not follow millimetre shifts of the board as it yields)."""
+        """The board pose as the operator tracks it: seen (:class:`GuiViews`), low-passed over
+        ``board_tracking_s`` (an operator does not follow millimetre shifts of the board as it
+        yields)."""
         op = self.op
-        pos = op.obs(observation, "board/pos")
-        quat = op.obs(observation, "board/quat")
+        pos, R = op.board
+        quat = mat_to_quat(R)
         if self.board is None:
             self.board = (pos.copy(), quat.copy())
         a = min(1.0, op.dt / max(self.p.board_tracking_s, 1e-9))
@@ -430,26 +570,56 @@ class _OmniHand:
         self.board = (b_pos + a * (pos - b_pos), b_quat / np.linalg.norm(b_quat))
         return self.board[0], quat_to_mat(self.board[1])
 
+    def _delayed(self, history: list[tuple[float, float]], t: float, delay: float) -> float:
+        """The value of ``history`` (time, value) ``delay`` ago; drops what no delay reaches."""
+        keep = max(self.p.reaction_delay_s, self.p.haptic_delay_s) + self.op.dt
+        while len(history) > 2 and history[1][0] <= t - keep:
+            history.pop(0)
+        value = history[0][1]
+        for when, v in history:
+            if when > t - delay + 1e-9:
+                break
+            value = v
+        return value
+
     def _perceived_force(self, observation: np.ndarray) -> float:
-        """The axial force the operator believes the eraser applies (≥ 0: pressing)."""
+        """The axial force the operator believes the eraser applies (≥ 0: pressing): the last
+        glance at the GUI's graph plus the change of the felt force since (module docstring)."""
         op, p = self.op, self.p
         t = op.t
-        felt = "omni" in op.rendering  # the subject knows whether the stylus pushes back
-        actual = -float(op.obs(observation, "eraser/force")[2])
-        self.force_history.append((t, actual))
-        delay = p.haptic_delay_s if felt else p.reaction_delay_s
-        while len(self.force_history) > 2 and self.force_history[1][0] <= t - delay:
-            self.force_history.pop(0)
-        delayed = self.force_history[0][1]
-        if felt:  # through the hand, continuously
-            self.force_seen = delayed + p.haptic_force_noise_n * op.rng.normal()
-        elif t >= self.next_glance:  # a glance at the GUI's force graph
-            self.force_seen = delayed + p.visual_force_noise_n * op.rng.normal()
-            self.next_glance = t + p.visual_force_period_s
-        return self.force_seen
+        # Felt: the Omni's rendered force along the board's outward normal (as seen), read
+        # through the subject's practised gain, ``haptic_delay_s`` late.
+        normal = quat_to_mat(self.board[1])[:, 2] if self.board is not None else op.board[1][:, 2]
+        rendered = op.obs(observation, "haptic/omni/force")
+        self.felt_history.append((t, p.felt_force_gain * float(rendered @ normal)))
+        felt = self._delayed(self.felt_history, t, p.haptic_delay_s)
+        felt += p.haptic_force_noise_n * op.rng.normal() if felt != 0.0 else 0.0
+        if op.gui:  # the graph plots the F/T's F_z (003 Fig. 8: compression negative)
+            self.graph_history.append((t, -float(op.obs(observation, "eraser/force")[2])))
+            if t >= self.next_glance:
+                seen = self._delayed(self.graph_history, t, p.reaction_delay_s)
+                self.glanced = seen + p.visual_force_noise_n * op.rng.normal()
+                # The felt force at the instant the glance shows (both seen that late).
+                self.felt_at_glance = self._delayed(self.felt_history, t, p.reaction_delay_s)
+                self.next_glance = t + p.visual_force_period_s
+        return self.glanced + felt - self.felt_at_glance
 
     def _remaining_ink(self) -> np.ndarray:
-        return self.env.task.ink_left()  # what the operator sees through the hand camera
+        """Board-frame centres [m] of the ink the operator sees (the cells the GUI's picture
+        still shows: their rendered colour), located through :class:`GuiViews` and the board
+        as seen."""
+        model = self.env.model
+        showing = model.geom_rgba[self.ink_geoms, 3] > 0.0
+        truth = scene_truth(self.env, ("board/pos", "board/quat"))
+        R_true = quat_to_mat(truth["board/quat"])
+        board_pos, board_R = self.op.board
+        xy = self.env.task.pattern_xy[showing]
+        seen = [
+            self.op.views.see(truth["board/pos"] + R_true @ np.array([x, y, 0.0])) for x, y in xy
+        ]
+        if not seen:
+            return np.zeros((0, 2))
+        return ((np.array(seen) - board_pos) @ board_R)[:, :2]
 
     def _passes(self) -> list[tuple[np.ndarray, float]]:
         """Sweeps along the board's x at two heights: the eraser (12 cm across) covers the
@@ -492,9 +662,11 @@ class _OmniHand:
             self.depth = min(self.depth + rate * dt, MAX_DEPTH_M)
             if not self.plan:
                 remaining = self._remaining_ink()
-                wiped = 100.0 - 100.0 * len(remaining) / max(1, len(self.env.task.pattern_xy))
+                wiped = 100.0 - 100.0 * len(remaining) / max(1, len(self.ink_geoms))
                 if wiped >= p.satisfied_wiped_pct or not len(remaining):
                     self.state = "retract"
+                elif wiped < p.resweep_below_pct:  # much ink still shows: sweep it all again
+                    self.plan = self._passes()
                 else:  # scrub the nearest ink still visible
                     goal = remaining[np.argmin(np.linalg.norm(remaining - self.xy, axis=1))]
                     goal = np.clip(goal, [-0.12, -0.08], [0.12, 0.08])
@@ -527,10 +699,11 @@ class _OmniHand:
     def _reach(self, observation: np.ndarray) -> bool:
         """A minimum-jerk move of the eraser to its stand-off (the trial's first 3 s when the
         arm starts parked); True when there."""
-        data = self.env.data
-        if self.reach is None:
-            quat = mat_to_quat(data.site_xmat[self.site].reshape(3, 3))
-            self.reach = (self.op.t, data.site_xpos[self.site].copy(), quat)
+        if self.reach is None:  # from where the operator's own hand puts the eraser
+            self.scratch.qpos[self.env.arms["right"].qpos_ids] = self.q
+            mujoco.mj_kinematics(self.env.model, self.scratch)
+            quat = mat_to_quat(self.scratch.site_xmat[self.site].reshape(3, 3))
+            self.reach = (self.op.t, self.scratch.site_xpos[self.site].copy(), quat)
         t0, pos0, quat0 = self.reach
         self.depth = -self.standoff
         goal_pos, goal_R = self._goal(observation)

@@ -6,6 +6,12 @@ not use the Falcon at all and were discarded from T1, one from T2). Ours: ``n`` 
 subjects (:func:`~bimanual_gym.policies.haptic_operator.sample_haptic_population`), each trial
 with the subject's own noise seed in both conditions (so the conditions differ only by the
 assistance), assistance = :class:`~bimanual_gym.wrappers.HapticAssistance` on both devices.
+003's GUI (§IV-D, with its force graph: :class:`~bimanual_gym.wrappers.ForceGraphGui`) is on the
+operator's screen in both conditions, as in 003, and the simulated operator perceives only
+what the devices render, the GUI and the scene through its views
+(:mod:`bimanual_gym.policies.haptic_operator`). ``detach_force_n`` sets the magnets' limit
+(32 N by default, calibrated on 003's outcomes: ``envs/whiteboard_cell/magnets.py``), so the
+headline figures can be shown at other values (``scripts/study_003.py --detach-force``).
 Statistics as in 003: one-way ANOVA per metric across the two conditions (F test; for two
 groups the same p as a two-sided t test with pooled variance).
 
@@ -31,12 +37,14 @@ import numpy as np
 import bimanual_gym
 from bimanual_gym._extras import require
 from bimanual_gym.envs.surface_metrics import EO0_RAD, EP0_M, FORCE_BOUNDS_N
+from bimanual_gym.envs.whiteboard import WhiteboardConfig
+from bimanual_gym.envs.whiteboard_cell.magnets import DETACH_FORCE_N
 from bimanual_gym.policies.haptic_operator import (
     HapticOperator,
     HapticOperatorParams,
     sample_haptic_population,
 )
-from bimanual_gym.wrappers import HapticAssistance
+from bimanual_gym.wrappers import ForceGraphGui, HapticAssistance
 
 TASKS = ("WhiteboardPose", "WhiteboardWipe")
 CONDITIONS = ("off", "on")
@@ -95,13 +103,23 @@ def env_id(task: str) -> str:
     return f"{bimanual_gym.envs.NAMESPACE}/{task}-v0"
 
 
+SUBTASKS = {"WhiteboardPose": ("pose",), "WhiteboardWipe": ("wipe",)}
+
+
 def run_trial(
-    task: str, condition: str, subject: int, params: HapticOperatorParams, trace: bool = False
+    task: str,
+    condition: str,
+    subject: int,
+    params: HapticOperatorParams,
+    trace: bool = False,
+    detach_force_n: float = DETACH_FORCE_N,
 ) -> Trial:
     """One subject, one task, one condition: until the subject is done, a failure or t_max."""
-    env = gym.make(env_id(task))
+    config = WhiteboardConfig(subtasks=SUBTASKS[task], detach_force_n=detach_force_n)
+    env = gym.make(env_id(task), task=config)
     if condition == "on":
         env = HapticAssistance(env)
+    env = ForceGraphGui(env)  # 003's GUI, in both conditions (it renders only when asked)
     obs, info = env.reset(seed=params.seed)
     u = env.unwrapped
     operator = HapticOperator(params)
@@ -141,11 +159,12 @@ def run_study(
     seed: int = 0,
     workers: int = 2,
     progress: bool = True,
+    detach_force_n: float = DETACH_FORCE_N,
 ) -> tuple[list[HapticOperatorParams], list[Trial]]:
     """Every subject × task × condition (module docstring), on ``workers`` processes."""
     subjects = sample_haptic_population(n_subjects, np.random.default_rng(seed))
     jobs = [
-        (task, condition, i, params, i == 0)
+        (task, condition, i, params, i == 0, detach_force_n)
         for i, params in enumerate(subjects)
         for task in tasks
         for condition in CONDITIONS
@@ -263,12 +282,18 @@ def _fmt(pair: tuple | None) -> str:
     return f"{mean:.3g}" if std is None else f"{mean:.3g} ± {std:.3g}"
 
 
-def summary_markdown(subjects: Sequence[HapticOperatorParams], trials: Sequence[Trial]) -> str:
+def summary_markdown(
+    subjects: Sequence[HapticOperatorParams],
+    trials: Sequence[Trial],
+    detach_force_n: float = DETACH_FORCE_N,
+) -> str:
     n = len(subjects)
     lines = [
         f"# 003 in simulation: haptic assistance off vs on ({n} simulated subjects)",
         "",
-        "Ours: mean ± std over subjects, p of a one-way ANOVA (as 003). 003: §VI.",
+        "Ours: mean ± std over subjects, p of a one-way ANOVA (as 003). 003: §VI. Magnets "
+        f"detach at {detach_force_n:g} N (calibrated: {DETACH_FORCE_N:g} N is fitted to 003's "
+        "F_max and drop counts).",
         "",
         "| task | metric | ours off | ours on | p | 003 off | 003 on | 003 note |",
         "|---|---|---|---|---|---|---|---|",
@@ -292,7 +317,10 @@ def summary_markdown(subjects: Sequence[HapticOperatorParams], trials: Sequence[
 
 
 def write_outputs(
-    subjects: Sequence[HapticOperatorParams], trials: Sequence[Trial], out: Path
+    subjects: Sequence[HapticOperatorParams],
+    trials: Sequence[Trial],
+    out: Path,
+    detach_force_n: float = DETACH_FORCE_N,
 ) -> dict[str, Path]:
     """summary.md, trials.csv, subjects.json and the figures (PNG); returns their paths."""
     out.mkdir(parents=True, exist_ok=True)
@@ -301,7 +329,7 @@ def write_outputs(
         "trials": out / "trials.csv",
         "subjects": out / "subjects.json",
     }
-    paths["summary"].write_text(summary_markdown(subjects, trials))
+    paths["summary"].write_text(summary_markdown(subjects, trials, detach_force_n))
     keys = sorted({k for t in trials for k in t.metrics})
     with paths["trials"].open("w", newline="") as f:
         writer = csv.writer(f)

@@ -2,7 +2,9 @@
 neodymium magnets") and their detachment.
 
 The magnets are a weld between the board and the left hand (``add_tools``). ``detach_force_n``
-= 32 N (ours): the weld breaks when the force it carries along the board normal (push or pull)
+= 32 N, **calibrated** (fitted to 003's outcomes, not measured; an outcome the simulated study
+then reproduces is no evidence on its own — ``scripts/study_003.py --detach-force 25`` / ``40``
+reruns it beside): the weld breaks when the force it carries along the board normal (push or pull)
 exceeds it. 003 gives no figure but two outcomes that pin one: without assistance F_max =
 29.09 ± 9.61 N and 7 of 21 subjects dropped the board, with it F_max = 16.91 ± 9.12 N and 1 of
 21. If F_max is normal, the threshold exceeded by a third of the first group is 29.09 + 0.43 ·
@@ -20,7 +22,7 @@ from __future__ import annotations
 
 import mujoco
 
-DETACH_FORCE_N = 32.0
+DETACH_FORCE_N = 32.0  # calibrated on 003's F_max and drop counts (module docstring)
 _EQUALITY = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
 
 
