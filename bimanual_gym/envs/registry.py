@@ -59,14 +59,21 @@ class EnvEntry:
 
 @dataclass(frozen=True)
 class Strategy:
-    """How a simulated operator drives a family's envs: an env wrapper (``"module:Wrapper"``,
-    None: the env as made) and, for planning operators, a planner factory (``"module:fn"``,
-    task → plan function)."""
+    """How a simulated operator drives a family's envs: an env wrapper (``"module:Wrapper"``, or
+    a tuple of them applied in order, innermost first; None: the env as made) and, for planning
+    operators, a planner factory (``"module:fn"``, task → plan function)."""
 
     name: str
     family: str
-    wrapper: str | None = None
+    wrapper: str | tuple[str, ...] | None = None
     planner: str | None = None
+
+    @property
+    def wrappers(self) -> tuple[str, ...]:
+        """The wrappers' names, innermost first."""
+        if self.wrapper is None:
+            return ()
+        return (self.wrapper,) if isinstance(self.wrapper, str) else tuple(self.wrapper)
 
     @property
     def interface(self) -> str:
@@ -74,7 +81,9 @@ class Strategy:
         return self.family
 
     def wrap(self, env: gym.Env) -> gym.Env:
-        return env if self.wrapper is None else resolve(self.wrapper)(env)
+        for name in self.wrappers:
+            env = resolve(name)(env)
+        return env
 
     @property
     def planner_for(self) -> Callable[[Any], Any] | None:

@@ -144,9 +144,15 @@ register_family(
                 "then wipe it with the Omni",
             ),
         ),
-        strategies=(  # 003 §IV-C: assistance on, then off
-            Strategy("assisted", FAMILY, "bimanual_gym.wrappers:HapticAssistance"),
-            Strategy("unassisted", FAMILY),
+        # 003 §IV-C: assistance on, then off; 003 §IV-D's GUI (camera + force graph) in both,
+        # the only force the unassisted operator perceives (policies/haptic_operator.py).
+        strategies=(
+            Strategy(
+                "assisted",
+                FAMILY,
+                ("bimanual_gym.wrappers:HapticAssistance", "bimanual_gym.wrappers:ForceGraphGui"),
+            ),
+            Strategy("unassisted", FAMILY, "bimanual_gym.wrappers:ForceGraphGui"),
         ),
         operator="bimanual_gym.envs.families.whiteboard:scripted_operator",
     )
