@@ -25,7 +25,7 @@ from bimanual_gym.rendering import make_renderer
 RED, CYAN, BLUE, GREY = (220, 30, 30), (0, 190, 210), (30, 60, 220), (215, 215, 215)
 
 
-class ForceGraphGui(gym.Wrapper):
+class ForceGraphGui(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Camera view + eraser force graph as one frame (module docstring)."""
 
     def __init__(
@@ -37,6 +37,15 @@ class ForceGraphGui(gym.Wrapper):
         history_s: float = 10.0,
         force_range_n: tuple[float, float] = (-25.0, 5.0),
     ) -> None:
+        # Its arguments go into env.spec, so gym.make(env.spec) (replay, checkers) rebuilds it.
+        gym.utils.RecordConstructorArgs.__init__(
+            self,
+            camera=camera,
+            width=width,
+            height=height,
+            history_s=history_s,
+            force_range_n=force_range_n,
+        )
         super().__init__(env)
         names = env.get_wrapper_attr("observation_names")
         if "eraser/force/z" not in names:
