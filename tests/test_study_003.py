@@ -7,6 +7,7 @@ import math
 import pytest
 
 from bimanual_gym.studies import assistance_003 as study
+from bimanual_gym.studies.stats import betai
 
 
 def test_anova_matches_a_hand_computed_case():
@@ -15,8 +16,8 @@ def test_anova_matches_a_hand_computed_case():
     assert study.anova_p([[1, 2, 3], [1, 2, 3]]) == pytest.approx(1.0)
     assert math.isnan(study.anova_p([[1.0], []]))
     # The F tail at tabulated critical values: F_0.05(2, 10) = 4.103, F_0.01(1, 20) = 8.096.
-    assert study._betai(5.0, 1.0, 10 / (10 + 2 * 4.103)) == pytest.approx(0.05, abs=2e-4)
-    assert study._betai(10.0, 0.5, 20 / (20 + 8.096)) == pytest.approx(0.01, abs=1e-4)
+    assert betai(5.0, 1.0, 10 / (10 + 2 * 4.103)) == pytest.approx(0.05, abs=2e-4)
+    assert betai(10.0, 0.5, 20 / (20 + 8.096)) == pytest.approx(0.01, abs=1e-4)
 
 
 @pytest.fixture(scope="module")

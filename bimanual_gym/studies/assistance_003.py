@@ -43,6 +43,7 @@ from bimanual_gym.policies.haptic_operator import (
     HapticOperatorParams,
     sample_haptic_population,
 )
+from bimanual_gym.studies.stats import betai
 from bimanual_gym.wrappers import ForceGraphGui, HapticAssistance
 
 TASKS = ("WhiteboardPose", "WhiteboardWipe")
@@ -207,40 +208,6 @@ def _report(t: Trial) -> None:
 # --- statistics -----------------------------------------------------------------------------
 
 
-def _betacf(a: float, b: float, x: float) -> float:
-    """Continued fraction of the incomplete beta function (Lentz; Numerical Recipes §6.4)."""
-    tiny, qab, qap, qam = 1e-300, a + b, a + 1.0, a - 1.0
-    c, d = 1.0, 1.0 - qab * x / qap
-    d = 1.0 / (d if abs(d) > tiny else tiny)
-    h = d
-    for m in range(1, 300):
-        m2 = 2 * m
-        for aa in (
-            m * (b - m) * x / ((qam + m2) * (a + m2)),
-            -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2)),
-        ):
-            d = 1.0 + aa * d
-            d = 1.0 / (d if abs(d) > tiny else tiny)
-            c = 1.0 + aa / c
-            c = c if abs(c) > tiny else tiny
-            h *= d * c
-        if abs(d * c - 1.0) < 1e-12:
-            break
-    return h
-
-
-def _betai(a: float, b: float, x: float) -> float:
-    """Regularised incomplete beta I_x(a, b)."""
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    ln = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
-    if x < (a + 1.0) / (a + b + 2.0):
-        return math.exp(ln) * _betacf(a, b, x) / a
-    return 1.0 - math.exp(ln) * _betacf(b, a, 1.0 - x) / b
-
-
 def anova_p(groups: Sequence[Sequence[float]]) -> float:
     """p of the one-way ANOVA F test across ``groups`` (NaN when undefined)."""
     groups = [np.asarray(g, dtype=float) for g in groups if len(g)]
@@ -254,7 +221,7 @@ def anova_p(groups: Sequence[Sequence[float]]) -> float:
         return 0.0 if between > 0.0 else math.nan
     f = between / within
     d1, d2 = k - 1, n - k
-    return _betai(d2 / 2.0, d1 / 2.0, d2 / (d2 + d1 * f))
+    return betai(d2 / 2.0, d1 / 2.0, d2 / (d2 + d1 * f))
 
 
 # --- outputs ----------------------------------------------------------------------------------

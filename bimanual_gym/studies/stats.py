@@ -2,8 +2,8 @@
 intervals of a mean and the paired t test, in plain numpy (scipy is not a dependency).
 
 Checked in tests/test_study_000.py against tabulated t quantiles and, where scipy is installed,
-against ``scipy.stats``. (Study 003's ANOVA keeps its own incomplete beta function for now,
-``assistance_003._betai``, the same Numerical Recipes algorithm; it belongs here.)
+against ``scipy.stats``. Study 003's ANOVA
+(``assistance_003.anova_p``) uses :func:`betai` too.
 """
 
 from __future__ import annotations
