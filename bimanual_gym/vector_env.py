@@ -351,8 +351,7 @@ def _unbatch(info: dict[str, Any], i: int) -> dict[str, Any]:
         if key.startswith("_"):
             continue
         mask = info.get(f"_{key}")
-        if isinstance(value, dict):
-            out[key] = _unbatch(value, i)
-        elif mask is None or mask[i]:
-            out[key] = value[i]
+        if mask is not None and not mask[i]:
+            continue  # sub-env i did not report this key (e.g. Monitor's "episode" mid-episode)
+        out[key] = _unbatch(value, i) if isinstance(value, dict) else value[i]
     return out

@@ -67,3 +67,34 @@ def test_stable_baselines3_trains_on_it():
     obs = venv.reset()
     assert obs.shape == (2, *venv.observation_space.shape)
     venv.close()
+
+
+class _MonitoredMaker(_Maker):
+    """Sub-envs wrapped in stable-baselines3's Monitor, whose "episode" info is only present on
+    the step an episode ends."""
+
+    def __call__(self) -> gym.Env:
+        from stable_baselines3.common.monitor import Monitor
+
+        return Monitor(super().__call__())
+
+
+def test_sb3_adapter_passes_episode_infos_only_where_an_episode_ended():
+    pytest.importorskip("stable_baselines3")
+    # Three sub-envs whose episodes end at different steps (2, 3, 4 steps long).
+    makers = [_MonitoredMaker(ENV, {"max_episode_steps": n}) for n in (2, 3, 4)]
+    venv = as_sb3(SharedMemoryVectorEnv(makers, workers=2))
+    venv.seed(0)
+    venv.reset()
+    act = np.stack(venv.env_method("home_action"))
+    ended = []
+    for step in range(1, 5):
+        venv.step_async(act)
+        _, _, done, infos = venv.step_wait()
+        for i, info in enumerate(infos):
+            assert ("episode" in info) == bool(done[i]), (step, i, info)
+            if done[i]:
+                assert info["episode"]["l"] == (2, 3, 4)[i] and "terminal_observation" in info
+                ended.append((step, i))
+    venv.close()
+    assert ended == [(2, 0), (3, 1), (4, 0), (4, 2)]

@@ -6,7 +6,10 @@ an end-effector displacement and rotation plus the family's controls, turned int
 operator's channels, so the whole interface pipeline runs) → :class:`NormalizeChannels`
 (float32, bounded observations in [−1, 1]) → the shaping terms the task needs
 (:data:`SHAPING`, named, in ``info["reward_terms"]``) → ``TimeLimit`` at ``episode_s`` →
-``Monitor``. Vectorised over ``n_envs`` processes (``SubprocVecEnv``), observations further
+``Monitor``. Vectorised over ``n_envs`` sub-envs on up to one worker process per core
+(:class:`~bimanual_gym.vector_env.SharedMemoryVectorEnv` through its stable-baselines3 adapter:
+each worker steps its block of sub-envs per message and the arrays lie in shared memory, where
+``SubprocVecEnv`` pays a pipe round trip per env and step), observations further
 standardised by running statistics (``VecNormalize``; the statistics are saved beside the
 model and frozen for evaluation).
 
@@ -38,6 +41,7 @@ import gymnasium as gym
 import numpy as np
 
 from bimanual_gym._extras import progress_bar, require
+from bimanual_gym.vector_env import SharedMemoryVectorEnv, as_sb3
 from bimanual_gym.wrappers import NormalizeChannels, TaskSpaceAction
 
 ALGOS = ("ppo", "sac")
@@ -158,8 +162,8 @@ def evaluate(
     success rate with its 95 % Wilson interval, mean return, mean of each task metric."""
     env = make_learning_env(config.env_id, config.episode_s)
     successes, returns, metrics = 0, [], []
-    bar = _progress(range(episodes), "evaluate", progress)
-    for i in bar:
+    bar = progress_bar(episodes, "evaluate", "episode", progress)
+    for i in range(episodes):
         obs, _ = env.reset(seed=EVAL_SEED0 + i)
         total, success, info = 0.0, False, {}
         while True:
@@ -173,6 +177,10 @@ def evaluate(
         successes += success
         returns.append(total)
         metrics.append(info.get("metrics", {}))
+        if bar is not None:
+            bar.update()
+    if bar is not None:
+        bar.close()
     env.close()
     lo, hi = wilson_interval(successes, episodes)
     keys = sorted({k for m in metrics for k, v in m.items() if isinstance(v, int | float)})
@@ -185,22 +193,12 @@ def evaluate(
     }
 
 
-def _progress(iterable: Any, desc: str, enabled: bool) -> Any:
-    if not enabled:
-        return iterable
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return iterable
-    return tqdm(iterable, desc=desc)
-
-
 def train(config: RLConfig, out: Path, progress: bool = True) -> dict[str, Any]:
     """Train one agent (module docstring); returns the final evaluation (also ``result.json``)."""
     sb3 = require("stable_baselines3", "rl")
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import configure
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -208,7 +206,8 @@ def train(config: RLConfig, out: Path, progress: bool = True) -> dict[str, Any]:
         _EnvFactory(config.env_id, config.episode_s, config.seed + i) for i in range(config.n_envs)
     ]
     if config.n_envs > 1:
-        venv = SubprocVecEnv(factories, start_method=START_METHOD)
+        workers = min(config.n_envs, os.cpu_count() or 1)
+        venv = as_sb3(SharedMemoryVectorEnv(factories, workers, context=START_METHOD))
     else:
         venv = DummyVecEnv(factories)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
