@@ -31,6 +31,9 @@ def main() -> None:
     parser.add_argument("--wall-clock-s", type=float, default=7200.0, help="training time cap [s]")
     parser.add_argument("--episode-s", type=float, default=20.0, help="RL horizon [s]")
     parser.add_argument("--n-envs", type=int, default=None, help="processes (default: cores)")
+    parser.add_argument(
+        "--vec-env", default="shared_memory", choices=sb3.VEC_ENVS, help="how sub-envs are stepped"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--eval-every", type=int, default=100_000, help="steps between evaluations")
@@ -53,6 +56,7 @@ def main() -> None:
         total_steps=args.steps,
         wall_clock_s=args.wall_clock_s,
         episode_s=args.episode_s,
+        vec_env=args.vec_env,
         seed=args.seed,
         eval_episodes=args.eval_episodes,
         eval_every_steps=args.eval_every,

@@ -15,16 +15,20 @@ from bimanual_gym.baselines import sb3
 
 
 @pytest.mark.parametrize(
-    ("env_id", "algo"),
-    [("bimanual_gym/BoxPickPlace-v0", "ppo"), ("bimanual_gym/WhiteboardWipe-v0", "sac")],
+    ("env_id", "algo", "vec_env"),
+    [
+        ("bimanual_gym/BoxPickPlace-v0", "ppo", "shared_memory"),
+        ("bimanual_gym/WhiteboardWipe-v0", "sac", "subproc"),
+    ],
 )
-def test_tiny_training_run_writes_everything(tmp_path, env_id, algo):
+def test_tiny_training_run_writes_everything(tmp_path, env_id, algo, vec_env):
     config = sb3.RLConfig(
         env_id=env_id,
         algo=algo,
         total_steps=128,
         episode_s=1.0,
         n_envs=2,
+        vec_env=vec_env,
         eval_episodes=2,
         eval_every_steps=64,
         algo_kwargs={"n_steps": 32, "batch_size": 64} if algo == "ppo" else {"learning_starts": 96},

@@ -9,7 +9,8 @@ operator's channels, so the whole interface pipeline runs) → :class:`Normalize
 ``Monitor``. Vectorised over ``n_envs`` sub-envs on up to one worker process per core
 (:class:`~bimanual_gym.vector_env.SharedMemoryVectorEnv` through its stable-baselines3 adapter:
 each worker steps its block of sub-envs per message and the arrays lie in shared memory, where
-``SubprocVecEnv`` pays a pipe round trip per env and step), observations further
+``SubprocVecEnv``, ``vec_env="subproc"``, pays a pipe round trip per env and step), observations
+further
 standardised by running statistics (``VecNormalize``; the statistics are saved beside the
 model and frozen for evaluation).
 
@@ -45,6 +46,10 @@ from bimanual_gym.vector_env import SharedMemoryVectorEnv, as_sb3
 from bimanual_gym.wrappers import NormalizeChannels, TaskSpaceAction
 
 ALGOS = ("ppo", "sac")
+# How the n_envs sub-envs are stepped: our shared-memory vector env (default; the workers step
+# blocks of sub-envs per message, README "Scaling out") or stable-baselines3's own
+# SubprocVecEnv (one process per sub-env, a pipe round trip per step).
+VEC_ENVS = ("shared_memory", "subproc")
 EVAL_SEED0 = 10_000
 # Worker processes step envs only (no torch in them): fork starts them in a fraction of a
 # second, where spawn / forkserver re-import torch and MuJoCo in each (seconds apiece).
@@ -125,6 +130,7 @@ class RLConfig:
     wall_clock_s: float = 7200.0
     episode_s: float = 20.0
     n_envs: int = field(default_factory=lambda: os.cpu_count() or 1)
+    vec_env: str = "shared_memory"
     seed: int = 0
     eval_episodes: int = 20
     eval_every_steps: int = 50_000
@@ -133,6 +139,8 @@ class RLConfig:
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algo {self.algo!r}; valid: {ALGOS}")
+        if self.vec_env not in VEC_ENVS:
+            raise ValueError(f"unknown vec_env {self.vec_env!r}; valid: {VEC_ENVS}")
         if self.env_id not in gym.registry:
             raise ValueError(f"unknown env id {self.env_id!r}")
         for name in ("total_steps", "n_envs", "eval_episodes", "eval_every_steps"):
@@ -198,14 +206,16 @@ def train(config: RLConfig, out: Path, progress: bool = True) -> dict[str, Any]:
     sb3 = require("stable_baselines3", "rl")
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import configure
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     factories = [
         _EnvFactory(config.env_id, config.episode_s, config.seed + i) for i in range(config.n_envs)
     ]
-    if config.n_envs > 1:
+    if config.n_envs > 1 and config.vec_env == "subproc":
+        venv = SubprocVecEnv(factories, start_method=START_METHOD)
+    elif config.n_envs > 1:
         workers = min(config.n_envs, os.cpu_count() or 1)
         venv = as_sb3(SharedMemoryVectorEnv(factories, workers, context=START_METHOD))
     else:
