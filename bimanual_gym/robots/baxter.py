@@ -12,9 +12,22 @@ import mujoco
 
 from bimanual_gym.robots.parts import ASSETS, ArmModel, RobotPart
 
+# Baxter's pedestal: the floor is 0.93 m below the torso frame (baxter.xml).
+BAXTER_FLOOR_Z_M = -0.93
 BAXTER_JOINTS = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
 # Rethink's baxter_interface Limb.move_to_neutral: "the center of their joint ranges".
 BAXTER_NEUTRAL_Q_RAD = (0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0)
+# Rethink's published joint limits [rad], s0..w2 (the ranges of assets/baxter/baxter.xml; a test
+# checks the two agree): what 001's joint mapping (eq. 14-15) is clipped to.
+BAXTER_JOINT_RANGES_RAD = (
+    (-1.7016, 1.7016),
+    (-2.147, 1.047),
+    (-3.0541, 3.0541),
+    (-0.05, 2.618),
+    (-3.059, 3.059),
+    (-1.5707, 2.094),
+    (-3.059, 3.059),
+)
 # baxter_description URDF <limit velocity=...> [rad/s]: 2.0 for s0 s1 e0 e1, 4.0 for w0 w1 w2.
 BAXTER_VELOCITY_LIMITS_RAD_S = (2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0)
 
