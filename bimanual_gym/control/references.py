@@ -49,10 +49,16 @@ class PoseReference:
 
 @dataclass(frozen=True)
 class JointReference:
-    """Joint positions q_d [rad] of one part, in its joint order, and the deadman."""
+    """Joint positions q_d [rad] of one part, in its joint order, and the deadman.
+
+    ``stiffness``: for an impedance controller that tracks the joint reference at the end
+    effector (001 eq. 18), the (6, 6) endpoint stiffness K_b in the end effector's frame at
+    q_d — [N/m] translation block, [Nm/rad] rotation block; None for a kinematic controller.
+    """
 
     q_rad: np.ndarray
     engaged: bool = True
+    stiffness: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
