@@ -28,6 +28,7 @@ from bimanual_gym.interface.kinect.human_arm import (
     forward_kinematics,
     jacobian_tool,
 )
+from bimanual_gym.interface.kinect.interface import position_channels
 from bimanual_gym.interface.kinect.mapping import MAPPING_B_RAD, human_to_robot, robot_to_human
 from bimanual_gym.interface.kinect.skeleton import JOINT_INDEX, kinect_layout
 from bimanual_gym.interface.kinect.stiffness import (
@@ -248,18 +249,22 @@ def test_nan_and_untracked_joints_hold_and_are_flagged():
     bad = _frame(kinect, PHI + 0.3)
     bad[kinect.layout.slice("kinect/ElbowLeft")] = np.nan
     state, faults = kinect.decode(bad)
-    assert faults == ("kinect/ElbowLeft",) and not state["left"].tracked
+    assert faults == (*(f"kinect/ElbowLeft/{a}" for a in "xyz"), "kinect/tracking/ElbowLeft")
+    assert not state["left"].tracked
     np.testing.assert_array_equal(state["left"].q_rad, good["left"].q_rad)
     lost = _frame(kinect, PHI + 0.3)
     lost[kinect.layout.slice("kinect/tracking")] = float(TrackingState.NOT_TRACKED)
     state, faults = kinect.decode(lost)
-    assert len(faults) == 7 and "kinect/HipLeft" in faults
+    assert len(faults) == 7 * 4 and "kinect/tracking/HipLeft" in faults
     np.testing.assert_array_equal(state["left"].q_rad, good["left"].q_rad)
     # Inferred joints are used.
     inferred = _frame(kinect, PHI + 0.1)
     inferred[kinect.layout.slice("kinect/tracking")] = float(TrackingState.INFERRED)
     state, faults = kinect.decode(inferred)
     assert faults == () and state["left"].tracked
+
+
+JUMP = position_channels(("HipRight", "HipLeft", "ShoulderLeft"))
 
 
 def test_a_second_person_is_held_until_steady_then_relocked():
@@ -270,13 +275,13 @@ def test_a_second_person_is_held_until_steady_then_relocked():
     other = Anthropometry(height_m=1.2)  # a child, 1 m to the side: arms 31 % shorter
     for _ in range(40):
         state, faults = kinect.decode(_frame(kinect, PHI + 0.4, body=other, shift=(1.0, 0, 0)))
-        assert faults == ("kinect/body_jump",)
+        assert faults == JUMP
         np.testing.assert_array_equal(state["left"].q_rad, good["left"].q_rad)
     # The operator again, but 40 cm away (they stepped aside): held, then accepted once steady.
     results = [kinect.decode(_frame(kinect, PHI + 0.2, shift=(0.4, 0, 0)))[1] for _ in range(20)]
-    assert results[0] == ("kinect/body_jump",)
+    assert results[0] == JUMP
     assert results[-1] == ()
-    assert sum(r == ("kinect/body_jump",) for r in results) == config.relock_frames
+    assert sum(r == JUMP for r in results) == config.relock_frames
 
 
 def test_degenerate_planes_hold_their_angles():
@@ -285,7 +290,8 @@ def test_degenerate_planes_hold_their_angles():
     straight = PHI.copy()
     straight[3] = math.pi  # the elbow straight: plane CDE does not exist
     state2, faults = kinect.decode(_frame(kinect, straight))
-    assert "kinect/degenerate/phi3" in faults and "kinect/degenerate/phi5" in faults
+    assert {f"kinect/{j}/x" for j in ("ShoulderLeft", "ElbowLeft", "WristLeft")} <= set(faults)
+    assert "kinect/ThumbLeft/x" in faults  # φ5's plane DEH is measured from plane CDE
     assert state2["left"].phi[2] == state["left"].phi[2]
     assert state2["left"].phi[4] == state["left"].phi[4]
     assert state2["left"].phi[3] == pytest.approx(math.pi, abs=1e-6)
@@ -311,7 +317,8 @@ def test_any_garbage_decodes_finite_without_raising():
             a[rng.integers(0, a.size, 10)] = np.nan
         if k % 11 == 0:
             a[:] = 0.0  # every joint at the camera's origin
-        state, _ = kinect.decode(a)
+        state, faults = kinect.decode(a)
         assert np.all(np.isfinite(kinect.state_vector(state)))
+        assert set(faults) <= set(kinect.layout.names)  # faults are channel names
     with pytest.raises(ValueError, match="shape"):
         kinect.decode(np.zeros(3))

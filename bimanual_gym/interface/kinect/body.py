@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bimanual_gym.interface.kinect.geometry import base_frame
+from bimanual_gym.interface.kinect.geometry import base_frame, cross
 from bimanual_gym.interface.kinect.human_arm import SegmentLengths
 from bimanual_gym.interface.kinect.skeleton import JOINT_INDEX, JOINTS
 from bimanual_gym.interface.kinect.stiffness import Gesture
@@ -63,7 +63,7 @@ SPREAD_THUMB_RAD = math.radians(80.0)  # the spread thumb from the forearm, palm
 
 def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
     """``v`` ⟂ unit ``axis`` turned by ``angle`` about it."""
-    return math.cos(angle) * v + math.sin(angle) * np.cross(axis, v)
+    return math.cos(angle) * v + math.sin(angle) * cross(axis, v)
 
 
 def _torso(body: Anthropometry) -> dict[str, np.ndarray]:
@@ -109,14 +109,14 @@ def _hand_direction(f, g, n3, delta, gamma):
 
 def _phi7(f, g, n3, t, h) -> float:
     """φ7 of :func:`~bimanual_gym.interface.kinect.geometry.arm_angles` for these directions."""
-    z7 = np.cross(t, h)
+    z7 = cross(t, h)
     z7 /= np.linalg.norm(z7)
     x5 = float(t @ f) * h - float(h @ f) * t
     x5 /= np.linalg.norm(x5)
-    if x5 @ np.cross(f, n3) < 0.0:
+    if x5 @ cross(f, n3) < 0.0:
         x5 = -x5
-    y7 = np.cross(z7, h)
-    return math.atan2(float(np.cross(x5, y7) @ z7), float(x5 @ y7))
+    y7 = cross(z7, h)
+    return math.atan2(float(cross(x5, y7) @ z7), float(x5 @ y7))
 
 
 def skeleton_points(
@@ -134,13 +134,13 @@ def skeleton_points(
     s1, c1 = math.sin(phi[0]), math.cos(phi[0])
     s2, c2 = math.sin(phi[1]), math.cos(phi[1])
     u = -s2 * c1 * x0 - c2 * y0 + s2 * s1 * z0
-    n1 = np.cross(y0, u)
+    n1 = cross(y0, u)
     n1 /= np.linalg.norm(n1)
     n2 = _rotate(n1, u, phi[2])
     flexion = math.pi - phi[3]
-    f = math.cos(flexion) * u + math.sin(flexion) * np.cross(n2, u)
+    f = math.cos(flexion) * u + math.sin(flexion) * cross(n2, u)
     n3 = _rotate(n2, f, phi[4])
-    g = np.cross(n3, f)
+    g = cross(n3, f)
     delta = math.pi - phi[5]
     seg = body.segments
     thumb_angle = {
@@ -151,7 +151,9 @@ def skeleton_points(
     # The hand's deviation γ giving φ7: φ7 falls with γ from γ = −1.2 rad to the
     # minimum before the hand's line crosses the thumb's (bisection; the nearest end outside).
     lo, hi = -1.2, thumb_angle - 0.2
-    for _ in range(60):
+    if delta == 0.0 and lo < -phi[6] < hi:  # a straight wrist: φ7 = −γ exactly
+        lo = hi = -phi[6]
+    for _ in range(0 if lo == hi else 50):
         mid = 0.5 * (lo + hi)
         if _phi7(f, g, n3, t_plane, _hand_direction(f, g, n3, delta, mid)) > phi[6]:
             lo = mid

@@ -48,6 +48,14 @@ MIN_PLANE_ANGLE_RAD = math.radians(5.0)
 ANGLE_NAMES = ("phi1", "phi2", "phi3", "phi4", "phi5", "phi6", "phi7")
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The cross product of two 3-vectors (``np.cross``'s general machinery costs ten times
+    more on one pair, and the skeleton model calls it thousands of times a frame)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _unit(v: np.ndarray) -> tuple[np.ndarray, float]:
     n = float(np.linalg.norm(v))
     return (v / n if n > 0.0 else np.zeros_like(v)), n
@@ -62,12 +70,12 @@ def base_frame(hip_right: np.ndarray, hip_left: np.ndarray, shoulder_left: np.nd
     x0, nx = _unit(x_perp)
     if ny < 1e-3 or nx < 1e-3 * max(1.0, float(np.linalg.norm(x_raw))):
         return None
-    return np.column_stack([x0, y0, np.cross(x0, y0)])
+    return np.column_stack([x0, y0, cross(x0, y0)])
 
 
 def _signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> float:
     """Angle from unit ``a`` to unit ``b`` about unit ``axis`` (both ⟂ axis), in (−π, π]."""
-    return math.atan2(float(np.cross(a, b) @ axis), float(a @ b))
+    return math.atan2(float(cross(a, b) @ axis), float(a @ b))
 
 
 def _wrap(angle: float, centre: float) -> float:
@@ -118,17 +126,17 @@ def arm_angles(
         alpha = math.atan2(float(u @ z0), float(u @ x0))
         phi[0] = (math.pi - alpha) % (2.0 * math.pi)
         valid[0] = True
-        n1, _ = _unit(np.cross(y0, u))  # normal of plane COD
+        n1, _ = _unit(cross(y0, u))  # normal of plane COD
     # φ4: angle between DC and DE.
     cos4 = max(-1.0, min(1.0, float(-u @ f)))
     phi[3] = math.acos(cos4)
     valid[3] = True
-    n2, s2 = _unit(np.cross(u, f))  # normal of plane CDE
+    n2, s2 = _unit(cross(u, f))  # normal of plane CDE
     elbow_plane = s2 >= sin_min
     if elbow_plane and n1 is not None:
         phi[2] = _signed_angle(n1, n2, u) % (2.0 * math.pi)
         valid[2] = True
-    n3, s3 = _unit(np.cross(f, t))  # normal of plane DEH
+    n3, s3 = _unit(cross(f, t))  # normal of plane DEH
     thumb_plane = s3 >= sin_min
     if elbow_plane and thumb_plane:
         phi[4] = _wrap(_signed_angle(n2, n3, f), 0.89)
@@ -138,13 +146,13 @@ def arm_angles(
         phi[5] = math.pi - math.asin(max(-1.0, min(1.0, float(h @ n3))))
         valid[5] = True
         # φ7 (eq. 10-13).
-        z7, s7 = _unit(np.cross(t, h))
+        z7, s7 = _unit(cross(t, h))
         x5_raw = float(t @ f) * h - float(h @ f) * t  # k1 EF + k2 EH with X5 · DE = 0
         x5, s5 = _unit(x5_raw)
         if s7 >= sin_min and s5 >= 1e-6:
-            if x5 @ np.cross(f, n3) < 0.0:
+            if x5 @ cross(f, n3) < 0.0:
                 x5 = -x5
-            y7 = np.cross(z7, h)
+            y7 = cross(z7, h)
             phi[6] = _signed_angle(x5, y7, z7)
             valid[6] = True
     return ArmAngles(phi, valid)

@@ -7,20 +7,21 @@ Decoding one frame (each rule's reason in its module):
 1. The geometry joints (HipRight, HipLeft, ShoulderLeft, ElbowLeft, WristLeft, HandLeft,
    ThumbLeft) must be finite, inside the channel bounds and tracked or inferred (Kinect
    *infers* an occluded joint; we use it); otherwise the frame is a dropout: everything holds
-   and the bad joints are the faults (all "not tracked": a lost body).
-2. **Jumps**: Kinect v2 re-assigns the body when a second person walks in; a frame whose hips
-   or shoulder moved more than ``jump_m`` since the last accepted frame, or whose upper
-   arm or forearm length differs by more than ``length_tolerance`` from the operator's, is held
-   (``kinect/body_jump``) until ``relock_frames`` frames in a row agree with each other and with
-   the operator's lengths — then they are the operator again (so a second person of the
-   operator's build who stays in view for ``relock_frames`` is taken for the operator: a
-   skeleton alone cannot tell them apart).
+   and the bad joints' position and tracking channels are the faults (all "not tracked": a
+   lost body). Faults are action channel names (``info["sensor_faults"]``).
+2. **Jumps**: Kinect v2 re-assigns the body when a second person walks in; a frame whose hips or
+   shoulder moved more than ``jump_m`` since the last accepted frame, or whose upper arm or
+   forearm length differs by more than ``length_tolerance`` from the operator's, is held
+   (faults: the hips' and shoulder's channels) until ``relock_frames`` frames in a row agree
+   with each other and with the operator's lengths — then they are the operator again (so a
+   second person of the operator's build who stays in view for ``relock_frames`` is taken for
+   the operator: a skeleton alone cannot tell them apart).
 3. The geometry vector method (:mod:`.geometry`); each angle the geometry does not define
-   (degenerate planes) holds its last value (``kinect/degenerate/phiN``); the others pass a
-   first-order low-pass of time constant ``smoothing_s`` (0.1 s: a Kinect's hand joints jitter by
-   0.1 rad of wrist angle from frame to frame; the Kinect SDK 1.x smoothed joints itself). While the
-   thumb is raised (thumb-up) φ5…φ7 hold: 001's condition that the thumb stays in the palm plane
-   fails.
+   (degenerate planes) holds its last value (faults: the channels of the joints that angle is
+   computed from); the others pass a first-order low-pass of time constant ``smoothing_s`` (0.1
+   s: a Kinect's hand joints jitter by 0.1 rad of wrist angle from frame to frame; the Kinect
+   SDK 1.x smoothed joints itself). While the thumb is raised (thumb-up) φ5…φ7 hold: 001's
+   condition that the thumb stays in the palm plane fails.
 4. The gesture (:func:`.stiffness.recognise_gesture`), confirmed after
    ``GestureRule.frames_to_confirm`` frames (a flickering hand state does not count), steps the
    index P (:func:`.stiffness.step_index`).
@@ -44,7 +45,6 @@ from bimanual_gym.channels import ChannelLayout, scalar, values
 from bimanual_gym.control.references import Dispatch, JointReference
 from bimanual_gym.interface.kinect.body import Anthropometry, skeleton_points
 from bimanual_gym.interface.kinect.geometry import (
-    ANGLE_NAMES,
     MIN_PLANE_ANGLE_RAD,
     arm_angles,
     base_frame,
@@ -83,6 +83,24 @@ GEOMETRY_JOINTS = (
     "ThumbLeft",
 )
 HAND_JOINTS = ("WristLeft", "HandLeft", "HandTipLeft", "ThumbLeft")
+# The joints each angle of the geometry vector method is computed from (what a degenerate
+# angle's fault names).
+ANGLE_JOINTS = (
+    ("ShoulderLeft", "ElbowLeft"),
+    ("ShoulderLeft", "ElbowLeft"),
+    ("ShoulderLeft", "ElbowLeft", "WristLeft"),
+    ("ShoulderLeft", "ElbowLeft", "WristLeft"),
+    ("ShoulderLeft", "ElbowLeft", "WristLeft", "ThumbLeft"),
+    ("ElbowLeft", "WristLeft", "HandLeft", "ThumbLeft"),
+    ("ElbowLeft", "WristLeft", "HandLeft", "ThumbLeft"),
+)
+
+
+def position_channels(joints) -> tuple[str, ...]:
+    """The action channels of the joints' positions (what ``info["sensor_faults"]`` names)."""
+    return tuple(f"kinect/{j}/{a}" for j in joints for a in "xyz")
+
+
 # Table 1's hand frame (x7 along the hand) in Baxter's end-effector frame (z out of the flange).
 TOOL_TO_EE = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 KINECT_CONTROLS = (Control("gesture", levels=4, unit="0 none, 1 fist, 2 thumb-up, 3 spread"),)
@@ -275,7 +293,7 @@ class KinectSkeleton:
         if bad:
             self._hold_gesture()
             self._state = self._make_state(tracked=False)
-            return tuple(f"kinect/{name}" for name in bad)
+            return position_channels(bad) + tuple(f"kinect/tracking/{name}" for name in bad)
         p = {name: points[JOINT_INDEX[name]] for name in (*GEOMETRY_JOINTS, "HandTipLeft")}
         lengths = np.array(
             [
@@ -288,12 +306,12 @@ class KinectSkeleton:
         if not self._accept(anchor, lengths):
             self._hold_gesture()
             self._state = self._make_state(tracked=False)
-            return ("kinect/body_jump",)
+            return position_channels(GEOMETRY_JOINTS[:3])
         frame = base_frame(p["HipRight"], p["HipLeft"], p["ShoulderLeft"])
         if frame is None:
             self._hold_gesture()
             self._state = self._make_state(tracked=False)
-            return ("kinect/degenerate/base_frame",)
+            return position_channels(GEOMETRY_JOINTS[:3])
         self._learn_lengths(lengths)
         angles = arm_angles(
             frame,
@@ -304,7 +322,7 @@ class KinectSkeleton:
             p["ThumbLeft"],
             c.min_plane_angle_rad,
         )
-        faults = []
+        faults: list[str] = []
         hand_state = a[self._hand_state]
         reported = (
             HandState(round(hand_state))
@@ -325,11 +343,12 @@ class KinectSkeleton:
             else Gesture.NONE
         )
         if not tip_ok:
-            faults.append("kinect/HandTipLeft")
+            faults += position_channels(["HandTipLeft"])
         held = ~angles.valid
         if raw is Gesture.THUMB_UP:
             held[4:] = True  # the thumb is off the palm plane
-        faults += [f"kinect/degenerate/{ANGLE_NAMES[i]}" for i in np.flatnonzero(~angles.valid)]
+        degenerate = [j for i in np.flatnonzero(~angles.valid) for j in ANGLE_JOINTS[i]]
+        faults += [c for c in position_channels(dict.fromkeys(degenerate)) if c not in faults]
         alpha = c.sample_period_s / (c.smoothing_s + c.sample_period_s)
         step = (angles.phi - self._phi + math.pi) % (2.0 * math.pi) - math.pi  # the short way
         self._phi = np.where(held, self._phi, self._phi + alpha * step)

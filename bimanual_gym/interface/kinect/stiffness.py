@@ -114,7 +114,7 @@ class StiffnessConfig:
     raise_rate_per_s: float = 4.0  # dP/dt while a fist is held
     lower_rate_per_s: float = 8.0  # −dP/dt while fingers are spread
     pinv_damping: float = 1e-3  # μ of the damped pseudo-inverse
-    robot_scale: float = 0.233  # κ: the operator's K_c → Baxter's K_b (module docstring)
+    robot_scale: float = 0.023  # κ: the operator's K_c → Baxter's K_b (module docstring)
     # The robot's stability region (001 §1), per block of K_c [N/m], [N m/rad]: ours, from
     # Baxter's 1 kHz torque loop and wrist torque limits (15 N m).
     translation_range: tuple[float, float] = (20.0, 2500.0)
