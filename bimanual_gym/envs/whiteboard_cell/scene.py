@@ -15,6 +15,7 @@ import numpy as np
 
 from bimanual_gym.envs.contact_sensors import add_contact_sensor
 from bimanual_gym.geometry import quat_to_mat
+from bimanual_gym.robots.baxter import BAXTER_FLOOR_Z_M
 
 # --- the workcell ------------------------------------------------------------------------------
 BOARD_HALF_M = (0.15, 0.11)  # a 30 x 22 cm board (003 does not give its size)
@@ -29,8 +30,7 @@ ERASER_MASS_KG = 0.15
 FT_BODY_MASS_KG = 0.2
 CELL_M = 0.01
 WIPE_GAP_M = 0.001
-# Baxter's pedestal: the floor is 0.93 m below the torso frame (baxter.xml).
-FLOOR_Z_M = -0.93
+FLOOR_Z_M = BAXTER_FLOOR_Z_M  # Baxter's pedestal
 
 # Start postures [rad] (s0 s1 e0 e1 w0 w1 w2), found offline by IK and checked in the tests:
 # the board at e_p(0) = 0.66 m, e_o(0) = 2.34 rad from the T1 target (near Rethink's neutral);
