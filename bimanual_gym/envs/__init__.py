@@ -12,6 +12,7 @@ from bimanual_gym.envs.box_rotate import BoxRotate, BoxRotateConfig
 from bimanual_gym.envs.box_tilt import BoxTilt, BoxTiltConfig
 from bimanual_gym.envs.families import import_all as _import_families
 from bimanual_gym.envs.families.box import make_box_pick_place, make_box_rotate, make_box_tilt
+from bimanual_gym.envs.families.shelf import make_shelf_bricks
 from bimanual_gym.envs.families.whiteboard import (
     make_whiteboard_clean,
     make_whiteboard_pose,
@@ -19,6 +20,7 @@ from bimanual_gym.envs.families.whiteboard import (
     whiteboard_omni_config,
 )
 from bimanual_gym.envs.registry import NAMESPACE, families, family_of
+from bimanual_gym.envs.shelf_bricks import ShelfBricks, ShelfBricksConfig
 from bimanual_gym.envs.teleop_env import TeleopEnv
 from bimanual_gym.envs.whiteboard import Whiteboard, WhiteboardConfig
 
@@ -32,6 +34,8 @@ __all__ = [
     "BoxRotateConfig",
     "BoxTilt",
     "BoxTiltConfig",
+    "ShelfBricks",
+    "ShelfBricksConfig",
     "TeleopEnv",
     "Whiteboard",
     "WhiteboardConfig",
@@ -40,6 +44,7 @@ __all__ = [
     "make_box_pick_place",
     "make_box_rotate",
     "make_box_tilt",
+    "make_shelf_bricks",
     "make_whiteboard_clean",
     "make_whiteboard_pose",
     "make_whiteboard_wipe",
