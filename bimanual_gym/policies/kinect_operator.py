@@ -10,7 +10,7 @@ make a fist for ``fist_s`` (the stiffness rises), show a thumb-up for ``thumb_up
 relax the hand and push along the shelf on a minimum-jerk path (001 eq. 16) to the goal plus an
 overshoot, then keep pushing slowly while the far brick (fixated every 0.3 s, seen resting on
 the shelf: :meth:`~bimanual_gym.policies.perception.Vision.see_on_plane`) has not passed the goal
-by ``goal_margin_m``. The
+by ``goal_margin_m``; then spread the fingers for ``spread_s`` (the arm back to compliant). The
 operator moves the robot's hand: it picks its own arm angles by inverse kinematics of the
 robot's arm (s0 s1 e0 e1, the wrist held: w0 = the start's, w1 = w2 = 0, the hand kept
 pointing down) — a person watching the robot learns which arm posture puts its hand where.
@@ -67,6 +67,7 @@ class KinectOperatorParams:
     creep_m_per_s: float = 0.02  # then, while the bricks lag
     max_overshoot_m: float = 0.12
     goal_margin_m: float = 0.015  # pushed on until the far brick looks this much past the goal
+    spread_s: float = 1.5  # then fingers spread this long (001: "return compliant")
     contact_gap_m: float = 0.06  # hand axis to the bricks' face: the hand's radius + 2 cm
     gestures: bool = True  # False: 001's Test I, no fist (the stiffness stays at P = 1)
 
@@ -164,6 +165,7 @@ class KinectOperator:
         self._t = 0.0
         self._occluded = False
         self._push_extra = 0.0
+        self._pushed_at: float | None = None
         self.done = False
         phases = [("approach", p.approach_s)]
         if p.gestures:
@@ -193,12 +195,19 @@ class KinectOperator:
         moved = self._far_seen[0] - self._far_start[0]
         k = (t - self._push_start) / p.push_s
         reach = self._goal + p.overshoot_m
-        if k >= 1.0 and moved < self._goal + p.goal_margin_m:
-            self._push_extra = min(
-                p.max_overshoot_m - p.overshoot_m, self._push_extra + p.creep_m_per_s * self.env.dt
-            )
+        if k >= 1.0 and self._pushed_at is None:
+            if moved < self._goal + p.goal_margin_m:
+                self._push_extra = min(
+                    p.max_overshoot_m - p.overshoot_m,
+                    self._push_extra + p.creep_m_per_s * self.env.dt,
+                )
+            else:  # the bricks look far enough: done, relax the arm
+                self._pushed_at = t
         distance = reach + self._push_extra + p.contact_gap_m - 0.04
         target = minimum_jerk(self._pre, np.array([distance, 0.0, 0.0]), k)
+        if self._pushed_at is not None and t < self._pushed_at + p.spread_s:
+            return target, Gesture.SPREAD
+        self.done = self._pushed_at is not None
         return target, Gesture.NONE
 
     # -- sensor ---------------------------------------------------------------------------------
