@@ -35,6 +35,7 @@ in the end effector's frame.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -56,6 +57,17 @@ def minimum_jerk(p0: np.ndarray, dp: np.ndarray, k: float) -> np.ndarray:
     return np.asarray(p0, dtype=float) + np.asarray(dp, dtype=float) * (
         6 * k**5 - 15 * k**4 + 10 * k**3
     )
+
+
+@functools.lru_cache(maxsize=64)
+def _quintic_inverse(duration: float) -> np.ndarray:
+    """The inverse of the end conditions' matrix of the quintic's c3, c4, c5 (the same few
+    durations recur: the horizon, then it less whole periods)."""
+    T = duration
+    m = np.array(
+        [[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4], [6 * T, 12 * T**2, 20 * T**3]]
+    )
+    return np.linalg.inv(m)
 
 
 def quintic_step(
