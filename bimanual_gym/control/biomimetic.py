@@ -257,13 +257,11 @@ class BiomimeticController:
         mujoco.mju_mat2Quat(data.mocap_quat[ids.mocap_id], s.site_xmat[ids.site_id])
         xd_local = np.concatenate([rot.T @ xd_world[:3], rot.T @ xd_world[3:]])
         # Gears along each block's eigenvectors; d_i = c k_i (D_b = c K_b).
+        blocks = np.stack([k_ee[:3, :3], k_ee[3:, 3:]])
+        w, v = np.linalg.eigh(0.5 * (blocks + blocks.transpose(0, 2, 1)))  # both in one call
+        gains = np.maximum(w, 0.0).reshape(6)
         gears = np.zeros((6, 6))
-        gains = np.zeros(6)
-        for block in (slice(0, 3), slice(3, 6)):
-            sub = k_ee[block, block]
-            w, v = np.linalg.eigh(0.5 * (sub + sub.T))
-            gains[block] = np.maximum(w, 0.0)
-            gears[block, block] = v.T  # rows: e_i
+        gears[:3, :3], gears[3:, 3:] = v.transpose(0, 2, 1)  # rows: e_i
         damping = c.damping_ratio_s * gains
         imp = self._imp[side]
         model.actuator_gear[imp] = gears

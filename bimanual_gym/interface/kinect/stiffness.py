@@ -144,11 +144,6 @@ def step_index(index: float, gesture: Gesture, dt: float, config: StiffnessConfi
     return index
 
 
-def _clip_block(block: np.ndarray, low: float, high: float) -> np.ndarray:
-    w, v = np.linalg.eigh(0.5 * (block + block.T))
-    return (v * np.clip(w, low, high)) @ v.T
-
-
 def postural_stiffness(jac_tool: np.ndarray, index: float, config: StiffnessConfig) -> np.ndarray:
     """κ K_c (6, 6) in the hand frame: eq. 2 with λ = P ε, σ = 0, scaled to the robot and its
     blocks clipped (module docstring)."""
@@ -156,7 +151,12 @@ def postural_stiffness(jac_tool: np.ndarray, index: float, config: StiffnessConf
     pinv = jac_tool.T @ np.linalg.solve(jjt, np.eye(6))  # J^+ (7, 6)
     lam = index * np.asarray(config.epsilon)
     k = config.robot_scale * (pinv.T @ (lam[:, None] * pinv))
+    # Both blocks' eigen-decompositions in one call; each clipped to its range.
+    blocks = np.stack([k[:3, :3], k[3:, 3:]])
+    w, v = np.linalg.eigh(0.5 * (blocks + blocks.transpose(0, 2, 1)))
+    low, high = np.array([config.translation_range, config.rotation_range]).T[:, :, None]
+    w = np.clip(w, low, high)
     out = np.zeros((6, 6))
-    out[:3, :3] = _clip_block(k[:3, :3], *config.translation_range)
-    out[3:, 3:] = _clip_block(k[3:, 3:], *config.rotation_range)
+    clipped = (v * w[:, None, :]) @ v.transpose(0, 2, 1)
+    out[:3, :3], out[3:, 3:] = clipped
     return out
