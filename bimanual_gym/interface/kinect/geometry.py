@@ -57,7 +57,7 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, float]:
-    n = float(np.linalg.norm(v))
+    n = math.sqrt(float(v @ v))
     return (v / n if n > 0.0 else np.zeros_like(v)), n
 
 

@@ -295,13 +295,8 @@ class KinectSkeleton:
             self._state = self._make_state(tracked=False)
             return position_channels(bad) + tuple(f"kinect/tracking/{name}" for name in bad)
         p = {name: points[JOINT_INDEX[name]] for name in (*GEOMETRY_JOINTS, "HandTipLeft")}
-        lengths = np.array(
-            [
-                np.linalg.norm(p["ElbowLeft"] - p["ShoulderLeft"]),
-                np.linalg.norm(p["WristLeft"] - p["ElbowLeft"]),
-                np.linalg.norm(p["HandLeft"] - p["WristLeft"]),
-            ]
-        )
+        chain = np.array([p["ShoulderLeft"], p["ElbowLeft"], p["WristLeft"], p["HandLeft"]])
+        lengths = np.sqrt((np.diff(chain, axis=0) ** 2).sum(axis=1))
         anchor = np.concatenate([p["HipRight"], p["HipLeft"], p["ShoulderLeft"]])
         if not self._accept(anchor, lengths):
             self._hold_gesture()

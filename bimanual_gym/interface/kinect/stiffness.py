@@ -33,6 +33,7 @@ import numpy as np
 
 from bimanual_gym.interface.kinect.skeleton import HandState
 
+_EYE6 = np.eye(6)
 # 001 §3: Baxter's initial joint stiffness, S0 S1 E0 E1 W0 W1 W2 [N m/rad] (001: "N/m-rad").
 INITIAL_JOINT_STIFFNESS = (30.0, 30.0, 30.0, 20.0, 20.0, 15.0, 10.0)
 
@@ -147,10 +148,10 @@ def step_index(index: float, gesture: Gesture, dt: float, config: StiffnessConfi
 def postural_stiffness(jac_tool: np.ndarray, index: float, config: StiffnessConfig) -> np.ndarray:
     """κ K_c (6, 6) in the hand frame: eq. 2 with λ = P ε, σ = 0, scaled to the robot and its
     blocks clipped (module docstring)."""
-    jjt = jac_tool @ jac_tool.T + config.pinv_damping**2 * np.eye(6)
-    pinv = jac_tool.T @ np.linalg.solve(jjt, np.eye(6))  # J^+ (7, 6)
+    # J^+ = J^T A with A = (J J^T + μ² I)^-1, so J^{+T} λ J^+ = A (J λ J^T) A.
+    a = np.linalg.inv(jac_tool @ jac_tool.T + config.pinv_damping**2 * _EYE6)
     lam = index * np.asarray(config.epsilon)
-    k = config.robot_scale * (pinv.T @ (lam[:, None] * pinv))
+    k = config.robot_scale * (a @ ((jac_tool * lam) @ jac_tool.T) @ a)
     # Both blocks' eigen-decompositions in one call; each clipped to its range.
     blocks = np.stack([k[:3, :3], k[3:, 3:]])
     w, v = np.linalg.eigh(0.5 * (blocks + blocks.transpose(0, 2, 1)))
