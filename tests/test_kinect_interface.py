@@ -322,3 +322,31 @@ def test_any_garbage_decodes_finite_without_raising():
         assert set(faults) <= set(kinect.layout.names)  # faults are channel names
     with pytest.raises(ValueError, match="shape"):
         kinect.decode(np.zeros(3))
+
+
+def test_task_space_commands_round_trip_through_the_skeleton():
+    """channels_for (IK → eq. 14-15 inverted → skeleton) then decoding gives the commanded
+    pose back, where the joints lie inside the geometry vector method's ranges."""
+    import gymnasium as gym
+
+    from bimanual_gym.envs.shelf_bricks import LEFT_Q_START
+    from bimanual_gym.interface.operator_command import ArmCommand
+
+    config = KinectConfig(smoothing_s=0.0, rest_q=LEFT_Q_START)
+    env = gym.make("bimanual_gym/ShelfBricks-v0", kinect=config).unwrapped
+    env.reset(seed=0)
+    env.step(env.home_action())
+    home = env.interface.operator_command(env)["left"]
+    meant = ArmCommand(home.pos + np.array([0.03, -0.02, 0.02]), home.quat_wxyz, {"gesture": 1.0})
+    for _ in range(3):  # a gesture counts after three frames
+        env.step(env.interface.channels_for(env, {"left": meant}))
+    got = env.interface.operator_command(env)["left"]
+    np.testing.assert_allclose(got.pos, meant.pos, atol=1e-6)
+    assert (
+        min(
+            np.linalg.norm(got.quat_wxyz - meant.quat_wxyz),
+            np.linalg.norm(got.quat_wxyz + meant.quat_wxyz),
+        )
+        < 1e-6
+    )
+    assert got.controls["gesture"] == 1.0

@@ -47,8 +47,9 @@ SHELF_HALF_M = (0.45, 0.15, 0.02)
 ROW_START_X_M = 0.40  # the near end of the row
 ROW_Y_M = 0.60
 BRICK_GAP_M = 0.002
-# Baxter's start: the hand 8 cm before the row's near end, at the bricks' mid-height, pointing
-# along the shelf (+x), wrist w1 = w2 = 0 (found by IK; ``tests/test_shelf_bricks.py`` checks it).
+# Baxter's start: the end effector 7 cm before the row's near end, 3.5 cm above the shelf,
+# the hand pointing down (its 4 cm disc then meets the bricks' end face), w1 = w2 = 0 and
+# e0 ≈ 0 (found by IK over s0 s1 e0 e1; ``tests/test_shelf_bricks.py`` checks it).
 LEFT_Q_START = (0.1133, -0.5672, 0.0005, 2.0958, 0.4, 0.0, 0.0)
 FALL_DROP_M = 0.03
 FALL_TILT_RAD = math.radians(30.0)

@@ -26,7 +26,6 @@ is one 30 Hz step.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
@@ -242,4 +241,4 @@ class KinectOperator:
         return self._frame(points, gesture)
 
 
-__all__ = ["KinectOperator", "KinectOperatorParams", "math"]
+__all__ = ["KinectOperator", "KinectOperatorParams"]
