@@ -81,6 +81,11 @@ class KinectOperatorParams:
         for name in ("approach_s", "push_s", "occlusion_s"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"KinectOperatorParams.{name} must be > 0")
+        for name in ("fist_s", "thumb_up_s", "spread_s", "overshoot_m", "goal_margin_m"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"KinectOperatorParams.{name} must be >= 0")
+        if not 0.0 <= self.overshoot_m <= self.max_overshoot_m:
+            raise ValueError("KinectOperatorParams: need 0 <= overshoot_m <= max_overshoot_m")
 
 
 def _hand_ik(
