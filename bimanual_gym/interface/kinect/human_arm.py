@@ -68,20 +68,35 @@ def forward_kinematics(q: np.ndarray, lengths: SegmentLengths) -> np.ndarray:
     return out
 
 
+_CA = np.cos(ALPHA_RAD)
+_SA = np.sin(ALPHA_RAD)
+
+
+def _link_array(q: np.ndarray, lengths: SegmentLengths) -> np.ndarray:
+    """Eq. 3 for all seven links at once, (7, 4, 4)."""
+    ct, st = np.cos(q), np.sin(q)
+    a7 = lengths.palm_m
+    t = np.zeros((7, 4, 4))
+    t[:, 0, 0], t[:, 0, 1], t[:, 0, 2] = ct, -_CA * st, _SA * st
+    t[:, 1, 0], t[:, 1, 1], t[:, 1, 2] = st, _CA * ct, -_SA * ct
+    t[:, 2, 1], t[:, 2, 2] = _SA, _CA
+    t[6, 0, 3], t[6, 1, 3] = a7 * ct[6], a7 * st[6]
+    t[2, 2, 3], t[4, 2, 3] = lengths.upper_arm_m, lengths.forearm_m
+    t[:, 3, 3] = 1.0
+    return t
+
+
 def jacobian_tool(q: np.ndarray, lengths: SegmentLengths) -> np.ndarray:
     """J_h (6, 7) in the end-effector frame, linear rows then angular (eq. 4-6)."""
-    links = _links(q, lengths)
+    links = _link_array(np.asarray(q, dtype=float), lengths)
+    to_end = np.empty((7, 4, 4))  # ^{i-1}T_7, built from the end backwards
+    to_end[6] = links[6]
+    for i in range(5, -1, -1):
+        to_end[i] = links[i] @ to_end[i + 1]
+    n, o, a, p = (to_end[:, :3, k] for k in range(4))
     jac = np.empty((6, 7))
-    to_end = np.eye(4)  # ^{i-1}T_7, built from the end backwards
-    for i in range(6, -1, -1):
-        to_end = links[i] @ to_end
-        n, o, a, p = to_end[:3, 0], to_end[:3, 1], to_end[:3, 2], to_end[:3, 3]
-        jac[:, i] = (
-            -n[0] * p[1] + n[1] * p[0],
-            -o[0] * p[1] + o[1] * p[0],
-            -a[0] * p[1] + a[1] * p[0],
-            n[2],
-            o[2],
-            a[2],
-        )
+    jac[0] = -n[:, 0] * p[:, 1] + n[:, 1] * p[:, 0]
+    jac[1] = -o[:, 0] * p[:, 1] + o[:, 1] * p[:, 0]
+    jac[2] = -a[:, 0] * p[:, 1] + a[:, 1] * p[:, 0]
+    jac[3], jac[4], jac[5] = n[:, 2], o[:, 2], a[:, 2]
     return jac

@@ -192,11 +192,12 @@ class KinectJointMapping:
         return JointReference(q_rad=state.q_rad, engaged=True, stiffness=state.stiffness)
 
 
-def _rotate_blocks(k: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    out = np.zeros((6, 6))
-    out[:3, :3] = rot @ k[:3, :3] @ rot.T
-    out[3:, 3:] = rot @ k[3:, 3:] @ rot.T
-    return out
+_TOOL_TO_EE_6 = np.kron(np.eye(2), TOOL_TO_EE)
+
+
+def _tool_to_ee(k: np.ndarray) -> np.ndarray:
+    """A block-diagonal (6, 6) stiffness from Table 1's hand frame to Baxter's end effector's."""
+    return _TOOL_TO_EE_6 @ k @ _TOOL_TO_EE_6.T
 
 
 class KinectSkeleton:
@@ -267,7 +268,7 @@ class KinectSkeleton:
             q_rad=human_to_robot(self._phi),
             index=self._index,
             gesture=self._gesture,
-            stiffness=_rotate_blocks(k_tool, TOOL_TO_EE),
+            stiffness=_tool_to_ee(k_tool),
             joint_stiffness=self._index * np.asarray(c.stiffness.epsilon),
             segments=np.array(segments, dtype=float),
             tracked=tracked,
