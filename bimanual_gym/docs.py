@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 import bimanual_gym
+from bimanual_gym.envs.teleop_env import substep_counts
 from bimanual_gym.wrappers import TaskSpaceAction
 
 
@@ -20,12 +21,14 @@ def channel_tables() -> str:
         env = gym.make(env_id)
         u = env.unwrapped
         task = TaskSpaceAction(env)
+        cycle = substep_counts(u.dt, u.model.opt.timestep)
         parts += [
             "",
             f"## `{env_id}`",
             "",
             f"Operator period {u.dt * 1e3:g} ms ({round(1 / u.dt)} Hz), "
-            f"{u.substeps} physics steps of {u.model.opt.timestep * 1e3:g} ms each.",
+            f"{'/'.join(map(str, cycle))} physics steps of {u.model.opt.timestep * 1e3:g} ms "
+            + ("each." if len(cycle) == 1 else "in turn (the period is not a whole number)."),
             "",
             f"### Action ({len(u.action_names)} channels)",
             "",
