@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import csv
 import math
+from pathlib import Path
 
+import numpy as np
 import pytest
 
+from bimanual_gym.policies.haptic_operator import CALIBRATED, sample_haptic_population
 from bimanual_gym.studies import assistance_003 as study
 from bimanual_gym.studies.stats import betai
 
@@ -51,3 +55,84 @@ def test_summary_and_outputs(one_subject, tmp_path):
     for name in ("summary", "trials", "subjects", "fig11_t2_metrics", "fig12_t2_force"):
         assert paths[name].exists() and paths[name].stat().st_size > 0
     assert paths["fig12_t2_force"].read_bytes()[:4] == b"\x89PNG"
+
+
+# --- the committed results ----------------------------------------------------------------------
+
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "study_003"
+
+
+def test_committed_trials_are_recomputed():
+    """Subject 0's T1 trials of the committed study (scripts/study_003.py --subjects 22
+    --seed 0), re-run, give their committed rows of trials.csv."""
+    with (RESULTS / "trials.csv").open() as f:
+        rows = [r for r in csv.DictReader(f) if r["subject"] == "0"]
+    subject = sample_haptic_population(1, np.random.default_rng(0))[0]
+    for condition in study.CONDITIONS:
+        row = next(r for r in rows if r["task"] == "WhiteboardPose" and r["condition"] == condition)
+        trial = study.run_trial("WhiteboardPose", condition, 0, subject)
+        assert str(trial.success) == row["success"] and (trial.failure or "") == row["failure"]
+        for key, value in trial.metrics.items():
+            assert value == pytest.approx(float(row[key]), rel=1e-6, abs=1e-9), (condition, key)
+
+
+# --- sensitivity ---------------------------------------------------------------------------------
+
+
+def test_scaling_a_parameter_scales_the_whole_population():
+    base = study.HapticOperatorParams()
+    for name in ("reaction_delay_s", "hand_stiffness_omni_n_m", "target_force_n", "aim_noise"):
+        ref = sample_haptic_population(4, np.random.default_rng(3), base)
+        up = sample_haptic_population(4, np.random.default_rng(3), study.scaled(base, name, 1.5))
+        for a, b in zip(ref, up, strict=True):
+            assert getattr(b, name) == pytest.approx(1.5 * getattr(a, name), rel=1e-12), name
+            assert b.seed == a.seed and b.submovement_s == a.submovement_s
+    seen = study.scaled(base, "vision.depth_fraction", 0.5)
+    assert seen.vision.depth_fraction == 0.5 * base.vision.depth_fraction
+    assert study.scaled(base, "satisfied_wiped_pct", 1.5).satisfied_wiped_pct == 100.0
+    with pytest.raises(KeyError, match="have"):
+        study.scaled(base, "seed", 2.0)
+    names = study.human_parameters()
+    assert "vision.fixation_s" in names and "seed" not in names and "vision" not in names
+    assert all(study.parameter_kind(n) == "calibrated" for n in CALIBRATED)
+
+
+def test_sensitivity_rows_follow_the_scaled_subjects(monkeypatch, tmp_path):
+    """The sensitivity's plumbing, on a stand-in trial whose metrics are the subject's
+    parameters: each row is computed from its own cell's subjects."""
+
+    def stand_in(task, condition, subject, params, trace=False, detach_force_n=32.0):
+        on = condition == "on"
+        return study.Trial(
+            subject=subject,
+            task=task,
+            condition=condition,
+            success=True,
+            failure=None,
+            operator_done=True,
+            metrics={
+                "bounded_force_pct": 50.0 + 40.0 * on,
+                "max_force_n": params.target_force_n * (1.0 if on else 2.0),
+                "wiped_surface_pct": 90.0,
+                "duration_s": 100.0 * params.reaction_delay_s,
+                "board_dropped": float(not on),
+            },
+        )
+
+    monkeypatch.setattr(study, "run_trial", stand_in)
+    rows = study.sensitivity(["target_force_n"], (0.5, 1.5), n_subjects=2, progress=False)
+    assert [(r["parameter"], r["factor"], r["trials"]) for r in rows] == [
+        ("(none)", 1.0, 4),
+        ("target_force_n", 0.5, 4),
+        ("target_force_n", 1.5, 4),
+    ]
+    f0 = rows[0]["max_force_n/on"]
+    assert rows[1]["max_force_n/on"] == pytest.approx(0.5 * f0)
+    assert rows[2]["max_force_n/off"] == pytest.approx(3.0 * f0)
+    assert rows[2]["max_force_n/on-off"] == pytest.approx(-1.5 * f0)
+    assert rows[0]["board_dropped/off"] == 2.0 and rows[0]["board_dropped/on"] == 0.0
+    assert rows[1]["duration_s/on"] == rows[0]["duration_s/on"]  # an unscaled trait is unmoved
+    path = study.write_sensitivity(rows, tmp_path)
+    text = path.read_text()
+    assert "| target_force_n | literature / ours | 1.5 | 50.0 → 90.0 |" in text
+    assert (tmp_path / "sensitivity.csv").read_text().count("\n") == 4

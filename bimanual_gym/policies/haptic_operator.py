@@ -158,11 +158,13 @@ class HapticOperatorParams:
     # Below this share wiped after the sweeps the operator sweeps the board again rather than
     # scrubbing spot by spot (our choice: a pass leaves a film where it pressed lightly).
     resweep_below_pct: float = 85.0
+    # How precisely and how often the subject sees (the eyes are placed at the GUI's cameras).
+    vision: VisionParams = VisionParams()
     seed: int = 0
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
-            if name != "seed" and not (math.isfinite(value) and value >= 0.0):
+            if name not in ("seed", "vision") and not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
 
 
@@ -170,7 +172,12 @@ def sample_haptic_population(
     n: int, rng: np.random.Generator, base: HapticOperatorParams | None = None
 ) -> list[HapticOperatorParams]:
     """``n`` subjects varying in skill (speed, aim, coupling, noise), patience, hand stiffness,
-    reaction times and how they regulate force, around ``base``."""
+    reaction times and how they regulate force, around ``base``. Every spread is relative to
+    ``base``'s value (the defaults give reaction 0.2-0.35 s, force reaction 50-90 ms, hand
+    stiffness 200-450 N/m on the Falcon and 350-700 N/m on the Omni, target force 8-12 N,
+    GUI glances every 0.35-0.8 s), so scaling a parameter of ``base`` scales the whole
+    population's (the sensitivity table, :func:`~bimanual_gym.studies.assistance_003.
+    sensitivity`)."""
     base = base or HapticOperatorParams()
     subjects = []
     for i in range(n):
@@ -178,10 +185,11 @@ def sample_haptic_population(
         subjects.append(
             replace(
                 base,
-                reaction_delay_s=float(rng.uniform(0.2, 0.35)),
-                haptic_delay_s=float(rng.uniform(0.05, 0.09)),
-                hand_stiffness_falcon_n_m=float(rng.uniform(200.0, 450.0)),
-                hand_stiffness_omni_n_m=float(rng.uniform(350.0, 700.0)),
+                reaction_delay_s=base.reaction_delay_s * float(rng.uniform(0.8, 1.4)),
+                haptic_delay_s=base.haptic_delay_s * float(rng.uniform(5 / 6, 1.5)),
+                hand_stiffness_falcon_n_m=base.hand_stiffness_falcon_n_m
+                * float(rng.uniform(2 / 3, 1.5)),
+                hand_stiffness_omni_n_m=base.hand_stiffness_omni_n_m * float(rng.uniform(0.7, 1.4)),
                 submovement_s=base.submovement_s * (1.3 - 0.5 * skill),
                 dwell_s=base.dwell_s * float(rng.uniform(0.7, 1.5)),
                 aim_noise=base.aim_noise * (1.6 - skill),
@@ -190,9 +198,9 @@ def sample_haptic_population(
                 omni_joint_noise_rad=base.omni_joint_noise_rad * (1.6 - skill),
                 omni_gimbal_noise_rad=base.omni_gimbal_noise_rad * (1.6 - skill),
                 wipe_speed_m_s=base.wipe_speed_m_s * float(rng.uniform(0.7, 1.4)),
-                target_force_n=float(rng.uniform(8.0, 12.0)),
+                target_force_n=base.target_force_n * float(rng.uniform(0.8, 1.2)),
                 force_gain_m_per_ns=base.force_gain_m_per_ns * float(rng.uniform(0.6, 1.8)),
-                visual_force_period_s=float(rng.uniform(0.35, 0.8)),
+                visual_force_period_s=base.visual_force_period_s * float(rng.uniform(0.7, 1.6)),
                 seed=int(rng.integers(0, 2**31)) + i,
             )
         )
@@ -219,8 +227,11 @@ class GuiViews:
     gives the depth the front camera judges worst. Duck-types a ``Vision`` for
     :class:`~bimanual_gym.policies.perception.VisualTracker` (``params``, ``see``)."""
 
-    def __init__(self, front_eye: np.ndarray, rng: np.random.Generator) -> None:
-        self.params = VisionParams(eye_pos=tuple(float(v) for v in front_eye))
+    def __init__(
+        self, front_eye: np.ndarray, rng: np.random.Generator, vision: VisionParams | None = None
+    ) -> None:
+        base = vision or VisionParams()
+        self.params = replace(base, eye_pos=tuple(float(v) for v in front_eye))
         top = replace(self.params, eye_pos=TOP_VIEW_EYE_M)
         self.views = [Vision(self.params, rng), Vision(top, rng)]
 
@@ -313,7 +324,7 @@ class HapticOperator:
         # 003's GUI: the force graph if the env shows it, the two camera views of the scene.
         self.gui = _gui_shown(env)
         front = u.model.cam_pos[u.model.camera("front").id]
-        self.views = GuiViews(front, self.rng)
+        self.views = GuiViews(front, self.rng, self.params.vision)
         self.board_seen = _SeenBoard(self.views)
         self.ghost_seen = _SeenBoard(self.views)
         self.t = 0.0

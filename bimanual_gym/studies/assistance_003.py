@@ -27,7 +27,7 @@ import json
 import math
 import sys
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import gymnasium as gym
@@ -39,10 +39,12 @@ from bimanual_gym.envs.surface_metrics import EO0_RAD, EP0_M, FORCE_BOUNDS_N
 from bimanual_gym.envs.whiteboard import WhiteboardConfig
 from bimanual_gym.envs.whiteboard_cell.magnets import DETACH_FORCE_N
 from bimanual_gym.policies.haptic_operator import (
+    CALIBRATED,
     HapticOperator,
     HapticOperatorParams,
     sample_haptic_population,
 )
+from bimanual_gym.policies.perception import VisionParams
 from bimanual_gym.studies.stats import betai
 from bimanual_gym.wrappers import ForceGraphGui, HapticAssistance
 
@@ -163,10 +165,26 @@ def run_study(
     (:mod:`bimanual_gym.runner`: in process for ``workers=1``, else on ``workers`` local cores
     or the Ray cluster at ``ray_address``); trials in the same order whatever the split. A trial
     that raises is reported on stderr with its subject and seed and left out."""
+    subjects = sample_haptic_population(n_subjects, np.random.default_rng(seed))
+    jobs = _trial_jobs(subjects, tasks, detach_force_n)
+    trials = [t for t in _run_trials(jobs, workers, ray_address, progress, "trials", partial) if t]
+    if progress:
+        for t in trials:
+            _report(t)
+    return subjects, trials
+
+
+def _trial_jobs(
+    subjects: Sequence[HapticOperatorParams],
+    tasks: Sequence[str],
+    detach_force_n: float,
+    label: str = "",
+    trace: bool = True,
+) -> list:
+    """One runner job per subject × task × condition (subject 0's traces kept if ``trace``)."""
     from bimanual_gym import runner
 
-    subjects = sample_haptic_population(n_subjects, np.random.default_rng(seed))
-    jobs = [
+    return [
         runner.Job(
             run_trial,
             {
@@ -174,27 +192,38 @@ def run_study(
                 "condition": c,
                 "subject": i,
                 "params": params,
-                "trace": i == 0,
+                "trace": trace and i == 0,
                 "detach_force_n": detach_force_n,
             },
             seed=params.seed,
-            label=f"subject {i} {task} assistance {c}",
+            label=f"{label}subject {i} {task} assistance {c}",
         )
         for i, params in enumerate(subjects)
         for task in tasks
         for c in CONDITIONS
     ]
+
+
+def _run_trials(
+    jobs: Sequence,
+    workers: int,
+    ray_address: str | None,
+    progress: bool,
+    desc: str,
+    partial: Path | None = None,
+) -> list[Trial | None]:
+    """The jobs' trials in job order; a trial that raised is reported on stderr with its
+    label and seed and is None in the list."""
+    from bimanual_gym import runner
+
     config = runner.RunnerConfig(
-        workers=workers, ray_address=ray_address, progress=progress, desc="trials", partial=partial
+        workers=workers, ray_address=ray_address, progress=progress, desc=desc, partial=partial
     )
-    results = runner.run(jobs, config)
+    results = runner.run(list(jobs), config)
     for r in runner.failures(results):
-        last = (r.error or "").strip().splitlines()[-1]
-        print(f"trial failed: {r.label} (seed {r.seed}): {last}", file=sys.stderr)
-    if progress:
-        for t in (r.value for r in results if r.ok):
-            _report(t)
-    return subjects, [r.value for r in results if r.ok]
+        last = (r.error or "").strip().splitlines()[-1:] or ["?"]
+        print(f"trial failed: {r.label} (seed {r.seed}): {last[0]}", file=sys.stderr)
+    return [r.value if r.ok else None for r in results]
 
 
 def _report(t: Trial) -> None:
@@ -405,3 +434,127 @@ def _t2_traces(plt, trials: Sequence[Trial], path: Path) -> Path:
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("T2 axial force on the eraser, subject 0 (cf. 003 Fig. 12)", fontsize=9)
     return _save(plt, fig, path)
+
+
+# --- sensitivity (issue 14 point 2) -------------------------------------------------------------
+
+# The headline effects of T2 (003 §VI): per condition the subjects' mean of each.
+SENSITIVITY_METRICS = ("bounded_force_pct", "max_force_n", "wiped_surface_pct", "duration_s")
+_PERCENT_PARAMETERS = ("satisfied_wiped_pct", "resweep_below_pct")
+
+
+def human_parameters() -> tuple[str, ...]:
+    """Every parameter of the simulated subject (:class:`HapticOperatorParams`, and its vision
+    as ``vision.<field>``), in declaration order."""
+    own = [f.name for f in fields(HapticOperatorParams) if f.name not in ("seed", "vision")]
+    seen = [f"vision.{f.name}" for f in fields(VisionParams) if f.name != "eye_pos"]
+    return (*own, *seen)
+
+
+def parameter_kind(name: str) -> str:
+    return "calibrated" if name in CALIBRATED else "literature / ours"
+
+
+def scaled(params: HapticOperatorParams, name: str, factor: float) -> HapticOperatorParams:
+    """``params`` with the parameter ``name`` (of :func:`human_parameters`) times ``factor``;
+    the percentages the subject aims for are capped at 100."""
+    if name not in human_parameters():
+        raise KeyError(f"no subject parameter {name!r}; have: {list(human_parameters())}")
+    if name.startswith("vision."):
+        key = name.removeprefix("vision.")
+        vision = replace(params.vision, **{key: getattr(params.vision, key) * factor})
+        return replace(params, vision=vision)
+    value = getattr(params, name) * factor
+    if name in _PERCENT_PARAMETERS:
+        value = min(value, 100.0)
+    return replace(params, **{name: value})
+
+
+def sensitivity_effects(trials: Sequence[Trial], task: str = "WhiteboardWipe") -> dict:
+    """Per condition the mean over subjects of each :data:`SENSITIVITY_METRICS` and the boards
+    dropped, and the on − off difference of the means."""
+    out: dict[str, float] = {}
+    for key in (*SENSITIVITY_METRICS, "board_dropped"):
+        means = {}
+        for c in CONDITIONS:
+            values = [t.metrics[key] for t in trials if t.task == task and t.condition == c]
+            reduce = np.sum if key == "board_dropped" else np.mean
+            means[c] = float(reduce(values)) if values else math.nan
+            out[f"{key}/{c}"] = means[c]
+        out[f"{key}/on-off"] = means["on"] - means["off"]
+    return out
+
+
+def sensitivity(
+    parameters: Sequence[str] | None = None,
+    factors: Sequence[float] = (0.5, 1.5),
+    n_subjects: int = 1,
+    tasks: Sequence[str] = ("WhiteboardWipe",),
+    seed: int = 0,
+    workers: int = 1,
+    ray_address: str | None = None,
+    progress: bool = True,
+    partial: Path | None = None,
+    detach_force_n: float = DETACH_FORCE_N,
+) -> list[dict]:
+    """Every subject parameter (default :func:`human_parameters`) scaled by each factor in turn:
+    the population is drawn around the scaled base subject with the same random draws and
+    noise seeds, so the rows differ only by the parameter. The headline effects
+    (:func:`sensitivity_effects`) per row; the first row is the unscaled model. All cells'
+    trials go to the runner as one list (``workers`` cores or the Ray cluster at
+    ``ray_address`` stay busy across cells)."""
+    parameters = human_parameters() if parameters is None else tuple(parameters)
+    configs = [("(none)", 1.0)] + [(p, f) for p in parameters for f in factors]
+    cells = []
+    for name, factor in configs:
+        base = HapticOperatorParams()
+        if name != "(none)":
+            base = scaled(base, name, factor)
+        subjects = sample_haptic_population(n_subjects, np.random.default_rng(seed), base)
+        cells.append(_trial_jobs(subjects, tasks, detach_force_n, f"{name} x{factor:g} ", False))
+    jobs = [job for cell in cells for job in cell]
+    trials = _run_trials(jobs, workers, ray_address, progress, "sensitivity trials", partial)
+    rows, start = [], 0
+    for (name, factor), cell in zip(configs, cells, strict=True):
+        done = [t for t in trials[start : start + len(cell)] if t is not None]
+        start += len(cell)
+        effects = {}
+        for task in tasks:
+            if task == "WhiteboardWipe":
+                effects.update(sensitivity_effects(done, task))
+        rows.append({"parameter": name, "factor": factor, "trials": len(done), **effects})
+    return rows
+
+
+def sensitivity_markdown(rows: Sequence[dict]) -> str:
+    """One line per (parameter, factor): T2's headline figures off → on."""
+    lines = [
+        "| parameter | kind | × | bounded force off → on [%] | F_max off → on [N] | "
+        "wiped off → on [%] | dropped off / on | duration off → on [s] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def pair(r: dict, key: str, fmt: str) -> str:
+        return f"{r[f'{key}/off']:{fmt}} → {r[f'{key}/on']:{fmt}}"
+
+    for r in rows:
+        kind = "–" if r["parameter"] == "(none)" else parameter_kind(r["parameter"])
+        lines.append(
+            f"| {r['parameter']} | {kind} | {r['factor']:g} | {pair(r, 'bounded_force_pct', '.1f')}"
+            f" | {pair(r, 'max_force_n', '.1f')} | {pair(r, 'wiped_surface_pct', '.1f')} | "
+            f"{r['board_dropped/off']:.0f} / {r['board_dropped/on']:.0f} | "
+            f"{pair(r, 'duration_s', '.0f')} |"
+        )
+    return "\n".join(lines)
+
+
+def write_sensitivity(rows: Sequence[dict], out: Path) -> Path:
+    """``sensitivity.md`` and ``sensitivity.csv`` in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "sensitivity.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    path = out / "sensitivity.md"
+    path.write_text(sensitivity_markdown(rows) + "\n")
+    return path
