@@ -73,7 +73,7 @@ they are no evidence for 003's effects on their own. The magnets' 32 N
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -159,7 +159,7 @@ class HapticOperatorParams:
     # scrubbing spot by spot (our choice: a pass leaves a film where it pressed lightly).
     resweep_below_pct: float = 85.0
     # How precisely and how often the subject sees (the eyes are placed at the GUI's cameras).
-    vision: VisionParams = VisionParams()
+    vision: VisionParams = field(default_factory=VisionParams)
     seed: int = 0
 
     def __post_init__(self) -> None:

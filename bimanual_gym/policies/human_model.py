@@ -48,6 +48,7 @@ import numpy as np
 
 from bimanual_gym.interface.arm_kinematics import Anthropometry
 from bimanual_gym.interface.gestures import DEFAULT_CLOSE_CHANNEL, DEFAULT_EXTEND_CHANNEL, Gesture
+from bimanual_gym.policies.parameters import scale_parameter
 from bimanual_gym.policies.perception import VisionParams
 
 N_EMG = 8
@@ -170,16 +171,12 @@ def scaled(params: OperatorParams, name: str, factor: float) -> OperatorParams:
     ``vision.x`` for the vision's) multiplied by ``factor``. Unknown names fail with the list."""
     if name not in PARAMETER_SOURCES:
         raise KeyError(f"no human-model parameter {name!r}; have: {list(PARAMETER_SOURCES)}")
-    if name.startswith("vision."):
-        field_name = name.removeprefix("vision.")
-        vision = replace(params.vision, **{field_name: getattr(params.vision, field_name) * factor})
-        return replace(params, vision=vision)
-    value = getattr(params, name) * factor
+    limit = None
     if name in ("grasp_cocontraction", "relaxed_cocontraction"):
-        value = min(value, 1.0)
+        limit = 1.0
     if name in ("mvc_envelope", "gesture_envelope"):  # the int8 signal clips beyond 0.5
-        value = min(value, 0.5 - params.emg_rest)
-    return replace(params, **{name: value})
+        limit = 0.5 - params.emg_rest
+    return scale_parameter(params, name, factor, limit)
 
 
 def sample_population(

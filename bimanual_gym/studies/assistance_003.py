@@ -27,7 +27,7 @@ import json
 import math
 import sys
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import gymnasium as gym
@@ -44,7 +44,9 @@ from bimanual_gym.policies.haptic_operator import (
     HapticOperatorParams,
     sample_haptic_population,
 )
+from bimanual_gym.policies.parameters import scale_parameter
 from bimanual_gym.policies.perception import VisionParams
+from bimanual_gym.studies import sensitivity as sensitivity_table
 from bimanual_gym.studies.stats import betai
 from bimanual_gym.wrappers import ForceGraphGui, HapticAssistance
 
@@ -460,14 +462,7 @@ def scaled(params: HapticOperatorParams, name: str, factor: float) -> HapticOper
     the percentages the subject aims for are capped at 100."""
     if name not in human_parameters():
         raise KeyError(f"no subject parameter {name!r}; have: {list(human_parameters())}")
-    if name.startswith("vision."):
-        key = name.removeprefix("vision.")
-        vision = replace(params.vision, **{key: getattr(params.vision, key) * factor})
-        return replace(params, vision=vision)
-    value = getattr(params, name) * factor
-    if name in _PERCENT_PARAMETERS:
-        value = min(value, 100.0)
-    return replace(params, **{name: value})
+    return scale_parameter(params, name, factor, 100.0 if name in _PERCENT_PARAMETERS else None)
 
 
 def sensitivity_effects(trials: Sequence[Trial], task: str = "WhiteboardWipe") -> dict:
@@ -550,11 +545,4 @@ def sensitivity_markdown(rows: Sequence[dict]) -> str:
 
 def write_sensitivity(rows: Sequence[dict], out: Path) -> Path:
     """``sensitivity.md`` and ``sensitivity.csv`` in ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    with (out / "sensitivity.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    path = out / "sensitivity.md"
-    path.write_text(sensitivity_markdown(rows) + "\n")
-    return path
+    return sensitivity_table.write_table(rows, sensitivity_markdown(rows), out)

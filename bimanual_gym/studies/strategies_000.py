@@ -43,6 +43,7 @@ from bimanual_gym._extras import require
 from bimanual_gym.demos.scripted import make_env, run_episode, strategy
 from bimanual_gym.policies import OperatorParams, ScriptedOperator, sample_population
 from bimanual_gym.policies.human_model import PARAMETER_SOURCES, scaled
+from bimanual_gym.studies import sensitivity as sensitivity_table
 from bimanual_gym.studies.stats import mean_ci, paired_t
 
 BUDGET_S = 120.0  # "in a period of 2 minutes", 000 §IV-B
@@ -584,11 +585,4 @@ def sensitivity_markdown(rows: Sequence[dict], tasks: Sequence[str] = TASKS) -> 
 
 def write_sensitivity(rows: Sequence[dict], out: Path, tasks: Sequence[str] = TASKS) -> Path:
     """``sensitivity.md`` and ``sensitivity.csv`` in ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    with (out / "sensitivity.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    path = out / "sensitivity.md"
-    path.write_text(sensitivity_markdown(rows, tasks) + "\n")
-    return path
+    return sensitivity_table.write_table(rows, sensitivity_markdown(rows, tasks), out)
