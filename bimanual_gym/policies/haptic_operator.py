@@ -104,6 +104,8 @@ CALIBRATED = {
     "ori_coupling": "003 §IV-C.1: 'the three rotations were highly coupled' (no figure)",
     "omni_gimbal_noise_rad": "003 Fig. 13's misalignment (raised 0.02 -> 0.05 rad; no figure)",
     "wipe_speed_m_s": "a careful wipe (lowered 0.02 -> 0.01 m/s; 003 gives no speed)",
+    "ori_confusion": "003 §VI's 'confused' users without the axis lock: the mechanism was added "
+    "after T1 showed no assistance effect (its 0.5 is our choice, not fitted)",
 }
 
 
