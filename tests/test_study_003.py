@@ -71,7 +71,7 @@ def test_committed_trials_are_recomputed():
     for condition in study.CONDITIONS:
         row = next(r for r in rows if r["task"] == "WhiteboardPose" and r["condition"] == condition)
         trial = study.run_trial("WhiteboardPose", condition, 0, subject)
-        assert str(trial.success) == row["success"] and (trial.failure or "") == row["failure"]
+        assert (trial.failure or "") == row["failure"]  # (success is among the metrics)
         for key, value in trial.metrics.items():
             assert value == pytest.approx(float(row[key]), rel=1e-6, abs=1e-9), (condition, key)
 

@@ -427,8 +427,8 @@ def _t2_traces(plt, trials: Sequence[Trial], path: Path) -> Path:
         if tr.size:
             ax.plot(tr[:, 0] - tr[0, 0], tr[:, 1], "r-", lw=0.8, label="F_z")
         lo, hi = FORCE_BOUNDS_N
-        ax.axhline(-lo, color="c", lw=1, label=f"−{lo:g} N (wipes)")
-        ax.axhline(-hi, color="b", lw=1, label=f"−{hi:g} N (safe limit)")
+        ax.axhline(-lo, color="c", lw=1, label=f"−{lo:g} N (003: lower bound)")
+        ax.axhline(-hi, color="b", lw=1, label=f"−{hi:g} N (003: safety bound)")
         ax.set_ylabel("F_z [N]")
         ax.set_title(f"assistance {c.upper()}", fontsize=8)
         ax.grid(alpha=0.3)
