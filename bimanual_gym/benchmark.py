@@ -307,3 +307,113 @@ def camera_benchmark(
         ratio=float(np.median(ratios)),
         ratio_range=(min(ratios), max(ratios)),
     )
+
+
+class _Timed:
+    """``fn`` with its wall time per call added to ``into`` (attributes pass through, so an
+    autonomy layer wrapped here still offers ``render_feedback`` and is still called)."""
+
+    def __init__(self, fn, into: list[float], clock=time.thread_time) -> None:
+        self._fn, self._into, self._clock = fn, into, clock
+
+    def __call__(self, *args, **kwargs):
+        t0 = self._clock()
+        try:
+            return self._fn(*args, **kwargs)
+        finally:
+            self._into.append(self._clock() - t0)
+
+    def __getattr__(self, name: str):
+        return getattr(self._fn, name)
+
+
+@dataclass(frozen=True)
+class ProfileResult:
+    """Where one env step's time goes: the mean per step [s] of each stage of
+    :meth:`TeleopEnv.step`, over a replayed scripted episode."""
+
+    env_id: str
+    steps: int
+    stages: dict[str, float]  # stage -> mean wall time per env step [s]
+    env_step_s: float  # mean env step
+    raw_step_s: float  # mean raw mj_step x substeps from the same states
+
+    def table(self) -> str:
+        python = sum(self.stages.values())
+        rows = [("env", self.env_id), ("steps timed", str(self.steps))]
+        rows += [(f"  {k}", f"{v * 1e6:7.1f} us") for k, v in self.stages.items()]
+        rest = self.env_step_s - python
+        rows += [
+            ("  physics and the rest", f"{rest * 1e6:7.1f} us  (mj_step x substeps, kinematics)"),
+            ("raw mj_step x substeps", f"{self.raw_step_s * 1e6:7.1f} us"),
+            ("env step", f"{self.env_step_s * 1e6:7.1f} us"),
+            (
+                "Python per step",
+                f"{python * 1e6:7.1f} us = {python / self.raw_step_s:.2f} x raw physics "
+                f"(1.2x needs <= {0.2 * self.raw_step_s * 1e6:.0f} us, with mj_kinematics)",
+            ),
+        ]
+        width = max(len(k) for k, _ in rows)
+        return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def profile(
+    env_id: str = "bimanual_gym/BoxPickPlace-v0", seed: int = 0, repeats: int = 3
+) -> ProfileResult:
+    """Time each stage of :meth:`TeleopEnv.step` (docs/architecture.md, "Data flow of one
+    step") on a recorded scripted episode, ``repeats`` times, pinned to one core: the
+    interface's decode, the autonomy chain, the controller's command, the task's evaluate, the
+    feedback, the observation and the info; what is left of the step is the physics
+    (``mj_step`` x substeps, the closing ``mj_kinematics``) and the step's own glue. The raw
+    physics of the same states is timed beside it, as in :func:`benchmark`. The stages are
+    timed by wrapping the env's own objects' methods (about a microsecond a call of overhead)
+    in CPU time of the thread, so the other jobs of a loaded machine count less than in the
+    wall-time ratio of :func:`benchmark` (they still share the caches)."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
+    actions = _record_actions(env_id, seed)
+    env = _make(env_id).unwrapped
+    model, data = env.model, env.data
+    names = ("decode", "autonomy", "command", "evaluate", "feedback", "observe", "info")
+    times: dict[str, list[float]] = {k: [] for k in names}
+    env.interface.decode = _Timed(env.interface.decode, times["decode"])
+    env.autonomy[:] = [_Timed(layer, times["autonomy"]) for layer in env.autonomy]
+    env.controller.command = _Timed(env.controller.command, times["command"])
+    env.task.evaluate = _Timed(env.task.evaluate, times["evaluate"])
+    env._render_feedback = _Timed(env._render_feedback, times["feedback"])
+    env._observe = _Timed(env._observe, times["observe"])
+    env._info = _Timed(env._info, times["info"])
+    raw = mujoco.MjData(model)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    clock = time.thread_time  # CPU time of this thread: other jobs' load does not count
+    env_total = raw_total = 0.0
+    totals = dict.fromkeys(names, 0.0)
+    steps = 0
+    for _ in range(repeats):
+        env.reset(seed=seed)
+        for k in times:
+            times[k].clear()  # the reset's own calls
+        for action in actions:
+            mujoco.mj_getState(model, data, state, spec)
+            t0 = clock()
+            env.step(action)
+            env_total += clock() - t0
+            mujoco.mj_setState(model, raw, state, spec)
+            raw.mocap_pos[:] = data.mocap_pos
+            raw.mocap_quat[:] = data.mocap_quat
+            raw.ctrl[:] = data.ctrl
+            t0 = clock()
+            mujoco.mj_step(model, raw, nstep=env.substeps)
+            raw_total += clock() - t0
+            steps += 1
+        for k, v in times.items():
+            totals[k] += sum(v)
+    env.close()
+    return ProfileResult(
+        env_id=env_id,
+        steps=steps,
+        stages={k: v / steps for k, v in totals.items()},
+        env_step_s=env_total / steps,
+        raw_step_s=raw_total / steps,
+    )

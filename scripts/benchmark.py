@@ -1,12 +1,14 @@
 """Env steps/s, real-time factor and env/raw-MuJoCo cost ratio (target: env step <= 1.2x the raw
-mj_step x substeps from the same states, docs/architecture.md "Performance targets")."""
+mj_step x substeps from the same states, docs/architecture.md "Performance targets");
+``--profile``: where a step's time goes instead, stage by stage (decode, autonomy, controller,
+task, feedback, observation, info)."""
 
 from __future__ import annotations
 
 import argparse
 
 import bimanual_gym
-from bimanual_gym.benchmark import benchmark
+from bimanual_gym.benchmark import benchmark, profile
 
 
 def main() -> None:
@@ -16,12 +18,18 @@ def main() -> None:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--profile",
+        action="store_true",
+        help="time each stage of the env step (CPU time per step) instead of the ratio",
+    )
     args = parser.parse_args()
     env_ids = bimanual_gym.env_ids() if args.env == "all" else [args.env]
     for i, env_id in enumerate(env_ids):
         if i:
             print()
-        print(benchmark(env_id, args.seed, args.repeats).table(), flush=True)
+        run = profile if args.profile else benchmark
+        print(run(env_id, args.seed, args.repeats).table(), flush=True)
 
 
 if __name__ == "__main__":
