@@ -38,7 +38,7 @@ def tilted(theta: float) -> tuple[np.ndarray, float]:
 
 
 def sweep(ink, model, force_n, x0=-0.12, x1=0.12, y=0.0, R=FLAT_R, lift=0.0, step=0.002):
-    ink._last_local = None  # a new stroke
+    ink._last = None  # a new stroke
     for x in np.arange(x0, x1 + 1e-9, step if x1 >= x0 else -step):
         ink.wipe(model, np.zeros(3), BOARD_R, np.array([x, y, lift]), R, force_n, True)
 

@@ -48,13 +48,13 @@ PRESTON_PER_PA_M = 1.0 / (FULL_PASS_PRESSURE_PA * 2.0 * ERASER_HALF_M[1])
 CLEAN_BELOW = 0.05
 
 
-def _felt_samples() -> np.ndarray:
-    """Points of the felt face in the eraser frame (z = 0: the face plane), (n, 3)."""
+def _felt_grid() -> tuple[np.ndarray, np.ndarray]:
+    """The felt face's sample grid in the eraser frame: its x and its y coordinates [m] (the
+    samples are every (x_i, y_j) on the face plane z = 0)."""
     ex, ey, _ = ERASER_HALF_M
     xs = np.arange(-ex + FELT_SAMPLE_M / 2, ex, FELT_SAMPLE_M)
     ys = np.arange(-ey + FELT_SAMPLE_M / 2, ey, FELT_SAMPLE_M)
-    gx, gy = np.meshgrid(xs, ys, indexing="ij")
-    return np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
+    return xs, ys
 
 
 class Ink:
@@ -65,7 +65,7 @@ class Ink:
         self._cells3 = np.column_stack([pattern_xy, np.zeros(len(pattern_xy))])
         self._geoms = np.array([model.geom(f"ink{k}").id for k in range(len(pattern_xy))])
         self._rgba = model.geom_rgba[self._geoms].copy()
-        self._felt = _felt_samples()
+        self._felt_x, self._felt_y = _felt_grid()
         self.reset(model)
 
     def reset(self, model: mujoco.MjModel) -> None:
@@ -73,9 +73,10 @@ class Ink:
         self.amount = np.ones(len(self.pattern_xy))  # ink left per cell, 1 painted
         self.wiped = np.zeros(len(self.pattern_xy), dtype=bool)
         self.wiped_pct = 0.0
-        self._last_local: np.ndarray | None = None  # cells in the eraser frame, last step
+        self._last: _Sample | None = None  # the last step's poses (cells in its frame, lazily)
         self.pressure_pa = 0.0
-        self.contact_area_m2 = 0.0
+        self._contact = False
+        self._area: float | None = 0.0  # None: not found yet (see contact_area_m2)
 
     def contact_area(
         self,
@@ -84,15 +85,33 @@ class Ink:
         eraser_pos: np.ndarray,
         eraser_R: np.ndarray,
     ) -> float:
-        """The felt's area touching the board [m²] (module docstring; R: 3x3 rotations)."""
-        felt = eraser_pos + self._felt @ eraser_R.T
-        local = (felt - board_pos) @ board_R  # in the board frame
-        touching = (
-            (local[:, 2] <= WIPE_GAP_M)
-            & (np.abs(local[:, 0]) <= BOARD_HALF_M[0])
-            & (np.abs(local[:, 1]) <= BOARD_HALF_M[1])
-        )
-        return float(touching.sum()) * FELT_SAMPLE_M**2
+        """The felt's area touching the board [m²] (module docstring; R: 3x3 rotations).
+
+        In the board frame the sample (x_i, y_j) is at c + x_i u + y_j w (c: the face's centre,
+        u, w: the felt's x and y axes), so the grid costs two outer sums, not a rotation per
+        sample; where the whole face lies within the board's edges (the usual case) only the
+        gap to the plane is tested. (Rounding differs from rotating each sample by ~1e-17 m:
+        the count differs only for a sample that close to the 1 mm gap or an edge.)"""
+        c = ((eraser_pos - board_pos) @ board_R).tolist()
+        u, w = (eraser_R[:, :2].T @ board_R).tolist()  # the felt's x and y axes, board frame
+        xs, ys = self._felt_x, self._felt_y
+        ex, ey, _ = ERASER_HALF_M
+        # Heights of the samples over the face's centre, against the gap left below it.
+        touching = (xs * u[2])[:, None] + ys * w[2] <= WIPE_GAP_M - c[2]
+        if not all(
+            abs(c[k]) + ex * abs(u[k]) + ey * abs(w[k]) < BOARD_HALF_M[k] - 1e-9 for k in (0, 1)
+        ):  # the face reaches past an edge of the board: the samples past it do not touch
+            for k in (0, 1):
+                touching &= np.abs((xs * u[k])[:, None] + (ys * w[k] + c[k])) <= BOARD_HALF_M[k]
+        touching = np.count_nonzero(touching)
+        return float(touching) * FELT_SAMPLE_M**2
+
+    @property
+    def contact_area_m2(self) -> float:
+        """The felt's area touching the board at the last :meth:`wipe` [m²] (0 without contact)."""
+        if self._area is None:
+            self._area = self.contact_area(*self._last.pose) if self._contact else 0.0
+        return self._area
 
     def _local(self, board_pos, board_R, eraser_pos, eraser_R) -> np.ndarray:
         cells = board_pos + self._cells3 @ board_R.T
@@ -131,20 +150,26 @@ class Ink:
         """One step of wear (module docstring): ``axial_force_n`` compression positive,
         ``contact`` the eraser's contact sensor. Call every operator step (the sliding
         distance is measured between calls)."""
-        local = self._local(board_pos, board_R, eraser_pos, eraser_R)
-        last, self._last_local = self._last_local, local
-        area = self.contact_area(board_pos, board_R, eraser_pos, eraser_R) if contact else 0.0
-        self.contact_area_m2 = area
-        self.pressure_pa = max(0.0, axial_force_n) / area if area > 0.0 else 0.0
+        sample = _Sample(self, board_pos, board_R, eraser_pos, eraser_R)
+        last, self._last = self._last, sample
+        # P = F / A; without compression P = 0 whatever A, so A is then found only if asked for
+        # (contact_area_m2): the felt's samples cost as much as the cells.
+        self._area = None
+        self.pressure_pa = 0.0
+        if contact and axial_force_n > 0.0:
+            self._area = self.contact_area(board_pos, board_R, eraser_pos, eraser_R)
+            self.pressure_pa = axial_force_n / self._area if self._area > 0.0 else 0.0
+        self._contact = contact
         if last is None or self.pressure_pa < MIN_PRESSURE_PA:
             return
         # A cell under the felt at one of the two steps slid under it for about half the step
         # (the trapezoid rule: no bias from the step size at the felt's edges).
-        share = 0.5 * (self._under(local).astype(float) + self._under(last))
+        local, previous = sample.local(), last.local()
+        share = 0.5 * (sample.under().astype(float) + last.under())
         under = (share > 0.0) & (self.amount > 0.0)
         if not under.any():
             return
-        slide = share[under] * np.linalg.norm(local[under, :2] - last[under, :2], axis=1)
+        slide = share[under] * np.linalg.norm(local[under, :2] - previous[under, :2], axis=1)
         self.amount[under] = np.maximum(
             0.0, self.amount[under] - PRESTON_PER_PA_M * self.pressure_pa * slide
         )
@@ -157,3 +182,28 @@ class Ink:
     def left(self) -> np.ndarray:
         """Board-frame centres [m] of the cells not wiped yet, (n, 2)."""
         return self.pattern_xy[~self.wiped]
+
+
+class _Sample:
+    """One step's poses (copied: the env passes views into ``mjData``), and the pattern's cells
+    in its eraser frame with the mask of those under the felt, computed only when a step wears
+    the ink (it needs this step's and the last step's), once: many steps do not press hard
+    enough to wear, and a step that does reuses the last step's mask (issue 10 point 7)."""
+
+    __slots__ = ("_ink", "_local", "_under", "pose")
+
+    def __init__(self, ink: Ink, *pose: np.ndarray) -> None:
+        self._ink = ink
+        self.pose = tuple(np.array(x, dtype=float) for x in pose)
+        self._local: np.ndarray | None = None
+        self._under: np.ndarray | None = None
+
+    def local(self) -> np.ndarray:
+        if self._local is None:
+            self._local = self._ink._local(*self.pose)
+        return self._local
+
+    def under(self) -> np.ndarray:
+        if self._under is None:
+            self._under = self._ink._under(self.local())
+        return self._under
