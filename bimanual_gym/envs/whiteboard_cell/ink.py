@@ -46,6 +46,10 @@ MIN_PRESSURE_PA = 5.0 / FACE_AREA_M2  # 003's 5 N over the flat face (module doc
 FULL_PASS_PRESSURE_PA = 10.0 / FACE_AREA_M2  # our choice: one pass at 10 N lifts all the ink
 PRESTON_PER_PA_M = 1.0 / (FULL_PASS_PRESSURE_PA * 2.0 * ERASER_HALF_M[1])
 CLEAN_BELOW = 0.05
+# The cells under the felt, in the eraser frame: within its face, from 2 cm behind the face
+# plane (the felt's thickness and more) to the wiping gap in front of it.
+_UNDER_HIGH = np.array([ERASER_HALF_M[0], ERASER_HALF_M[1], WIPE_GAP_M])
+_UNDER_LOW = np.array([-ERASER_HALF_M[0], -ERASER_HALF_M[1], -0.02])
 
 
 def _felt_grid() -> tuple[np.ndarray, np.ndarray]:
@@ -129,13 +133,9 @@ class Ink:
 
     @staticmethod
     def _under(local: np.ndarray) -> np.ndarray:
-        ex, ey, _ = ERASER_HALF_M
-        return (
-            (np.abs(local[:, 0]) <= ex)
-            & (np.abs(local[:, 1]) <= ey)
-            & (local[:, 2] <= WIPE_GAP_M)
-            & (local[:, 2] >= -0.02)
-        )
+        # |x| <= e_x, |y| <= e_y, -2 cm <= z <= the gap: one box test on all three columns
+        inside = (local >= _UNDER_LOW) & (local <= _UNDER_HIGH)
+        return inside[:, 0] & inside[:, 1] & inside[:, 2]
 
     def wipe(
         self,
@@ -166,18 +166,16 @@ class Ink:
         # (the trapezoid rule: no bias from the step size at the felt's edges).
         local, previous = sample.local(), last.local()
         share = 0.5 * (sample.under().astype(float) + last.under())
-        under = (share > 0.0) & (self.amount > 0.0)
-        if not under.any():
+        under = np.flatnonzero((share > 0.0) & (self.amount > 0.0))  # indices: gathered once
+        if not under.size:
             return
         slide = share[under] * np.linalg.norm(local[under, :2] - previous[under, :2], axis=1)
-        self.amount[under] = np.maximum(
-            0.0, self.amount[under] - PRESTON_PER_PA_M * self.pressure_pa * slide
-        )
+        ink_left = np.maximum(0.0, self.amount[under] - PRESTON_PER_PA_M * self.pressure_pa * slide)
+        self.amount[under] = ink_left
         self.wiped = self.amount < CLEAN_BELOW
         self.wiped_pct = 100.0 * float(self.wiped.mean())
-        rgba = model.geom_rgba[self._geoms[under]]
-        rgba[:, 3] = self._rgba[under, 3] * np.where(self.wiped[under], 0.0, self.amount[under])
-        model.geom_rgba[self._geoms[under]] = rgba
+        alpha = self._rgba[under, 3] * np.where(self.wiped[under], 0.0, ink_left)
+        model.geom_rgba[self._geoms[under], 3] = alpha
 
     def left(self) -> np.ndarray:
         """Board-frame centres [m] of the cells not wiped yet, (n, 2)."""
