@@ -457,6 +457,8 @@ class SurfaceMetrics:
         self._has_alignment = False
         self._t_aligned = 0.0
         self._wiped: np.ndarray | None = None
+        self._wiped_n = -1  # cells in _wiped
+        self._wiped_pct: float | None = None  # of _wiped, found when metrics() asks
 
     def update(
         self,
@@ -521,6 +523,10 @@ class SurfaceMetrics:
         if wiped is not None:
             w = np.asarray(wiped, dtype=bool)
             self._wiped = w.copy() if self._wiped is None else (self._wiped | w)
+            # The union only grows: the same count is the same cells, and the same percentage.
+            n = int(np.count_nonzero(self._wiped))
+            if n != self._wiped_n:
+                self._wiped_n, self._wiped_pct = n, None
 
     def _kinematics(self, t: float, pos: list[float], quat: np.ndarray) -> None:
         t0, pos0, quat0 = self._prev
@@ -583,5 +589,7 @@ class SurfaceMetrics:
         if self._has_alignment:
             out["bounded_alignment_pct"] = _pct(self._t_aligned, delta_t)
         if self._wiped is not None:
-            out["wiped_surface_pct"] = wiped_surface_pct(self._wiped, self.pattern)
+            if self._wiped_pct is None:
+                self._wiped_pct = wiped_surface_pct(self._wiped, self.pattern)
+            out["wiped_surface_pct"] = self._wiped_pct
         return out
