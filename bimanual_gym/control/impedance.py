@@ -390,6 +390,7 @@ class CartesianImpedance:
         self._bias_k, self._bias_d = self._bias[:, 1], self._bias[:, 2]
         self._bias_v = self._bias[:, 0]  # d_i e_i . x_d' (the references' velocity, fed forward)
         self._ref_vel = np.zeros((n, 6))  # x_d' in the target frame [m/s, rad/s]
+        self._ref_vel_flat = self._ref_vel.reshape(-1)
         self._lp_coeffs: tuple[float, ...] | None = None  # (period, b0, b1, b2, a1, a2)
         # Fixed views of the working arrays, so a step allocates no view objects for them.
         self._R_tw = self._R.reshape(n, 1, 3, 3).transpose(0, 1, 3, 2)  # R^T per arm
@@ -592,9 +593,8 @@ class CartesianImpedance:
             return ref_vel
         rate = 1.0 / period
         values: list[float] = []
-        for a, ((p, q), (p0, q0)) in enumerate(zip(refs, last, strict=True)):
-            # R_d^T (p_d(k) - p_d(k-1)); self._R[a] holds R_d row-major.
-            r = self._R[a].tolist()
+        for r, (p, q), (p0, q0) in zip(self._R.tolist(), refs, last, strict=True):
+            # R_d^T (p_d(k) - p_d(k-1)); r holds R_d row-major.
             dx, dy, dz = p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]
             values += (
                 (r[0] * dx + r[3] * dy + r[6] * dz) * rate,
@@ -616,12 +616,13 @@ class CartesianImpedance:
         values = self._low_pass(values, period)
         caps = (config.max_feedforward_lin_speed, config.max_feedforward_rot_speed)
         for start in range(0, len(values), 3):
-            part = values[start : start + 3]
-            speed = math.sqrt(part[0] * part[0] + part[1] * part[1] + part[2] * part[2])
+            x, y, z = values[start : start + 3]
+            speed = math.sqrt(x * x + y * y + z * z)
             cap = caps[(start // 3) % 2]
             if speed > cap:
-                values[start : start + 3] = [v * (cap / speed) for v in part]
-        ref_vel.reshape(-1)[:] = values
+                scale = cap / speed
+                values[start : start + 3] = (x * scale, y * scale, z * scale)
+        self._ref_vel_flat[:] = values
         self.reference_velocity = ref_vel.copy()
         return ref_vel
 
