@@ -6,7 +6,11 @@ an end-effector displacement and rotation plus the family's controls, turned int
 operator's channels, so the whole interface pipeline runs) → :class:`NormalizeChannels`
 (float32, bounded observations in [−1, 1]) → the shaping terms the task needs
 (:data:`SHAPING`, named, in ``info["reward_terms"]``) → ``TimeLimit`` at ``episode_s`` →
-``Monitor``. Vectorised over ``n_envs`` processes (``SubprocVecEnv``), observations further
+``Monitor``. Vectorised over ``n_envs`` sub-envs on up to one worker process per core
+(:class:`~bimanual_gym.vector_env.SharedMemoryVectorEnv` through its stable-baselines3 adapter:
+each worker steps its block of sub-envs per message and the arrays lie in shared memory, where
+``SubprocVecEnv``, ``vec_env="subproc"``, pays a pipe round trip per env and step), observations
+further
 standardised by running statistics (``VecNormalize``; the statistics are saved beside the
 model and frozen for evaluation).
 
@@ -38,9 +42,14 @@ import gymnasium as gym
 import numpy as np
 
 from bimanual_gym._extras import progress_bar, require
+from bimanual_gym.vector_env import SharedMemoryVectorEnv, as_sb3
 from bimanual_gym.wrappers import NormalizeChannels, TaskSpaceAction
 
 ALGOS = ("ppo", "sac")
+# How the n_envs sub-envs are stepped: our shared-memory vector env (default; the workers step
+# blocks of sub-envs per message, README "Scaling out") or stable-baselines3's own
+# SubprocVecEnv (one process per sub-env, a pipe round trip per step).
+VEC_ENVS = ("shared_memory", "subproc")
 EVAL_SEED0 = 10_000
 # Worker processes step envs only (no torch in them): fork starts them in a fraction of a
 # second, where spawn / forkserver re-import torch and MuJoCo in each (seconds apiece).
@@ -121,6 +130,7 @@ class RLConfig:
     wall_clock_s: float = 7200.0
     episode_s: float = 20.0
     n_envs: int = field(default_factory=lambda: os.cpu_count() or 1)
+    vec_env: str = "shared_memory"
     seed: int = 0
     eval_episodes: int = 20
     eval_every_steps: int = 50_000
@@ -129,6 +139,8 @@ class RLConfig:
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algo {self.algo!r}; valid: {ALGOS}")
+        if self.vec_env not in VEC_ENVS:
+            raise ValueError(f"unknown vec_env {self.vec_env!r}; valid: {VEC_ENVS}")
         if self.env_id not in gym.registry:
             raise ValueError(f"unknown env id {self.env_id!r}")
         for name in ("total_steps", "n_envs", "eval_episodes", "eval_every_steps"):
@@ -158,8 +170,8 @@ def evaluate(
     success rate with its 95 % Wilson interval, mean return, mean of each task metric."""
     env = make_learning_env(config.env_id, config.episode_s)
     successes, returns, metrics = 0, [], []
-    bar = _progress(range(episodes), "evaluate", progress)
-    for i in bar:
+    bar = progress_bar(episodes, "evaluate", "episode", progress)
+    for i in range(episodes):
         obs, _ = env.reset(seed=EVAL_SEED0 + i)
         total, success, info = 0.0, False, {}
         while True:
@@ -173,6 +185,10 @@ def evaluate(
         successes += success
         returns.append(total)
         metrics.append(info.get("metrics", {}))
+        if bar is not None:
+            bar.update()
+    if bar is not None:
+        bar.close()
     env.close()
     lo, hi = wilson_interval(successes, episodes)
     keys = sorted({k for m in metrics for k, v in m.items() if isinstance(v, int | float)})
@@ -183,16 +199,6 @@ def evaluate(
         "mean_return": float(np.mean(returns)),
         "metrics_mean": {k: float(np.mean([m[k] for m in metrics if k in m])) for k in keys},
     }
-
-
-def _progress(iterable: Any, desc: str, enabled: bool) -> Any:
-    if not enabled:
-        return iterable
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return iterable
-    return tqdm(iterable, desc=desc)
 
 
 def train(config: RLConfig, out: Path, progress: bool = True) -> dict[str, Any]:
@@ -207,8 +213,11 @@ def train(config: RLConfig, out: Path, progress: bool = True) -> dict[str, Any]:
     factories = [
         _EnvFactory(config.env_id, config.episode_s, config.seed + i) for i in range(config.n_envs)
     ]
-    if config.n_envs > 1:
+    if config.n_envs > 1 and config.vec_env == "subproc":
         venv = SubprocVecEnv(factories, start_method=START_METHOD)
+    elif config.n_envs > 1:
+        workers = min(config.n_envs, os.cpu_count() or 1)
+        venv = as_sb3(SharedMemoryVectorEnv(factories, workers, context=START_METHOD))
     else:
         venv = DummyVecEnv(factories)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
