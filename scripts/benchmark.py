@@ -6,9 +6,17 @@ task, feedback, observation, info)."""
 from __future__ import annotations
 
 import argparse
+import os
 
-import bimanual_gym
-from bimanual_gym.benchmark import benchmark, profile
+# The timing runs pinned to one core (bimanual_gym.benchmark): a multi-threaded BLAS would
+# time-slice its threads on that core, and its threads' spinning after a call slows the raw
+# physics timed next (ShelfBricks-v0's decode: env step 5.6 ms, raw 0.85 ms with OpenBLAS's
+# threads; 3.0 ms and 0.55 ms with one). Set before numpy is first imported.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import bimanual_gym  # noqa: E402
+from bimanual_gym.benchmark import benchmark, profile  # noqa: E402
 
 
 def main() -> None:
