@@ -56,7 +56,14 @@ n_j.q')`` = ``N N^T (-k_n (q - q_0) - d_n q')`` with ``N N^T = I - J^T J^+T``, t
 static nullspace projection of a joint-space posture spring, which applies no force at the end
 effector. The basis is refreshed every operator step, continuous in time (the previous one
 projected on the new kernel, then Gram-Schmidt).
-
+Arms whose chains share joints (004's two arms on one torso) form one *posture group*
+(:func:`posture_groups`): its posture term uses the stacked Jacobian of all its hands over the
+union of their chains (004's Justin: 12 x 17, kernel 5), so a posture torque on the shared
+torso moves none of the hands; an arm sharing nothing is a group of its own, as before. A joint
+that moves a hand but is no part's joint, tied to chain joints by a fixed-tendon equality
+(004 §II-B's passive fourth torso joint, cable-coupled so the chest keeps its tilt), enters J
+through that constraint: its column is folded into those of the joints it follows
+(``J_eff = J_chain + J_dep S``), and the posture term acts on the chain joints alone.
 Robots of any kind: the controller is built from the robots' parts
 (:class:`~bimanual_gym.robots.parts.RobotPart`): every arm part gets a target frame and the six
 impedance actuators, on its whole kinematic chain (the joints of the torso or base carrying it
@@ -142,17 +149,102 @@ class ImpedanceConfig:
                 raise ValueError(f"ImpedanceConfig.{name} must be >= 0, got {getattr(self, name)}")
 
 
+def posture_groups(parts: Sequence[RobotPart]) -> tuple[tuple[RobotPart, ...], ...]:
+    """The arm parts grouped by shared chain joints (module docstring, "Nullspace posture"):
+    arms whose chains (:func:`~bimanual_gym.robots.parts.chain_joints`) share a joint, directly
+    or through another arm, are one group; groups in the order of their first arm, arms in
+    their parts' order. 000's two Pandas: two groups of one; 004's Justin: one group of two."""
+    parts = tuple(parts)
+    groups: list[tuple[list[RobotPart], set[str]]] = []
+    for arm in arm_parts(parts):
+        joints = set(chain_joints(parts, arm))
+        touching = [g for g in groups if g[1] & joints]
+        merged = ([arm], joints)
+        for g in touching:
+            merged = (g[0] + merged[0], g[1] | merged[1])
+            groups.remove(g)
+        groups.append(merged)
+    order = {p.name: i for i, p in enumerate(parts)}
+    ordered = [tuple(sorted(g[0], key=lambda p: order[p.name])) for g in groups]
+    return tuple(sorted(ordered, key=lambda g: order[g[0].name]))
+
+
+def group_joints(parts: Sequence[RobotPart], group: Sequence[RobotPart]) -> tuple[str, ...]:
+    """The union of a posture group's chains: the first arm's chain, then each other arm's
+    joints not yet listed (for a group of one, its chain)."""
+    joints: list[str] = []
+    for arm in group:
+        joints += [j for j in chain_joints(tuple(parts), arm) if j not in joints]
+    return tuple(joints)
+
+
+def group_name(group: Sequence[RobotPart]) -> str:
+    """A posture group's name: its arm's (a group of one), else its arms' joined by ``+``."""
+    return "+".join(p.name for p in group)
+
+
+def _group_of(parts: Sequence[RobotPart], part: RobotPart) -> tuple[RobotPart, ...]:
+    for group in posture_groups(parts):
+        if any(p.name == part.name for p in group):
+            return group
+    raise KeyError(f"{part.name!r} is not an arm of {tuple(p.name for p in parts)}")
+
+
 def null_dimension(parts: Sequence[RobotPart], part: RobotPart) -> int:
-    """k = n - 6: the kernel dimension of a full-rank Jacobian of ``part``'s chain (module
-    docstring); 0 for a chain of 6 joints or fewer. Each arm's chain on its own: for two arms
-    sharing a torso, one arm's posture term is not in the null space of the other's Jacobian
-    (README "Modelling choices")."""
-    return max(0, len(chain_joints(tuple(parts), part)) - TASK_DIM)
+    """k = n - 6 m: the kernel dimension of the full-rank stacked Jacobian of the posture group
+    of ``part`` (m hands, n joints in the union of their chains; module docstring); 0 where
+    that is not positive. A Panda: 7 - 6 = 1; one arm on a 3-DoF torso: 4; 004's two arms on
+    it: 17 - 12 = 5."""
+    group = _group_of(parts, part)
+    return max(0, len(group_joints(parts, group)) - TASK_DIM * len(group))
 
 
-def _posture_name(part: str, j: int, k: int) -> str:
+def _dependent_joints(
+    model: mujoco.MjModel, sites: Sequence[int], chain: Sequence[int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The dofs that move one of ``sites`` but are not in ``chain`` (dof ids), each tied to
+    chain dofs by an active fixed-tendon equality (module docstring): (their dof ids, S) with
+    ``q'_dep = S q'_chain``. A dof with no such equality fails: the posture term could not
+    know how it moves."""
+    moving: list[int] = []
+    for site in sites:
+        body = int(model.site_bodyid[site])
+        while body > 0:
+            for j in range(model.body_jntnum[body]):
+                dof = int(model.jnt_dofadr[model.body_jntadr[body] + j])
+                if dof not in chain and dof not in moving:
+                    moving.append(dof)
+            body = int(model.body_parentid[body])
+    moving.sort()
+    column = {int(d): i for i, d in enumerate(chain)}
+    rows = np.zeros((len(moving), len(chain)))
+    for r, dof in enumerate(moving):
+        for eq in range(model.neq):
+            if model.eq_type[eq] != mujoco.mjtEq.mjEQ_TENDON or model.eq_obj2id[eq] >= 0:
+                continue
+            tendon = int(model.eq_obj1id[eq])
+            adr, num = model.tendon_adr[tendon], model.tendon_num[tendon]
+            coef = {
+                int(model.jnt_dofadr[model.wrap_objid[w]]): float(model.wrap_prm[w])
+                for w in range(adr, adr + num)
+                if model.wrap_type[w] == mujoco.mjtWrap.mjWRAP_JOINT
+            }
+            if dof in coef and all(d == dof or d in column for d in coef):
+                for d, c in coef.items():
+                    if d != dof:
+                        rows[r, column[d]] = -c / coef[dof]
+                break
+        else:
+            raise ValueError(
+                f"dof {dof} ({model.joint(model.dof_jntid[dof]).name}) moves a hand but is no "
+                "part's joint and no fixed-tendon equality ties it to the chain"
+            )
+    return np.array(moving, dtype=int), rows
+
+
+def _posture_name(group: str, j: int, k: int) -> str:
     # One direction keeps the plain name (the Panda's and Baxter's 7-DoF arms).
-    return f"{part}/posture" if k == 1 else f"{part}/posture{j}"
+    return f"{group}/posture" if k == 1 else f"{group}/posture{j}"
 
 
 def add_cartesian_impedance(
@@ -187,11 +279,11 @@ def add_cartesian_impedance(
                 biastype=_AFFINE,
                 biasprm=[0.0] * 10,
             )
-    for part in arms:
-        chain = chain_joints(parts, part)
-        k = null_dimension(parts, part)
+    for group in posture_groups(parts):
+        chain = group_joints(parts, group)
+        k = null_dimension(parts, group[0])
         for j in range(k):
-            name = _posture_name(part.name, j, k)
+            name = _posture_name(group_name(group), j, k)
             tendon = scene.add_tendon(name=name)
             for joint in chain:
                 tendon.wrap_joint(joint, 1.0 / np.sqrt(len(chain)))
@@ -288,8 +380,9 @@ class CartesianImpedance:
     and the posture projections; MuJoCo then applies eq. 8 at every physics step until the
     next call. Per-arm results (``gains``, ``damping``, ``gears``) are arrays whose first axis
     follows ``sides`` (the arm parts); ``null`` and ``posture`` hold one (k, n) basis and one (n,)
-    posture per arm (n: its chain's joints), as arrays over arms where every arm's (k, n) is the
-    same, else as lists.
+    posture per posture group (:func:`posture_groups`; n: the union of its chains' joints; one
+    group per arm where no arms share joints), as arrays over groups where every group's (k, n)
+    is the same, else as lists.
     """
 
     def __init__(
@@ -315,14 +408,21 @@ class CartesianImpedance:
             [model.actuator(f"{p.name}/impedance{i}").id for p in arms for i in range(TASK_DIM)]
         )
         self._imp = _consecutive(imp, "impedance actuators")
-        # Each arm's kinematic chain (carrier parts' joints first) and its kernel dimension.
-        self._null_dim = [null_dimension(self.parts, p) for p in arms]
-        chains = [joint_ids(model, chain_joints(self.parts, p)) for p in arms]
+        # Each posture group's joints (the union of its arms' chains, carrier parts' joints
+        # first), its kernel dimension, and the dofs tied to those joints by an equality.
+        groups = posture_groups(self.parts)
+        self._groups = [[self.sides.index(p.name) for p in g] for g in groups]
+        self._null_dim = [null_dimension(self.parts, g[0]) for g in groups]
+        chains = [joint_ids(model, group_joints(self.parts, g)) for g in groups]
         self._chain_qpos = [q for q, _ in chains]
         self._dofs = [_index(v) for _, v in chains]
+        self._dependent = [
+            _dependent_joints(model, [self._sites[a] for a in arms_g], v) if k else None
+            for arms_g, k, (_, v) in zip(self._groups, self._null_dim, chains, strict=True)
+        ]
         posture_names = [
-            _posture_name(p.name, j, k)
-            for p, k in zip(arms, self._null_dim, strict=True)
+            _posture_name(group_name(g), j, k)
+            for g, k in zip(groups, self._null_dim, strict=True)
             for j in range(k)
         ]
         posture = np.array([model.actuator(name).id for name in posture_names], dtype=int)
@@ -339,7 +439,7 @@ class CartesianImpedance:
         if self._wrap_idx.size != sum(
             k * q.size for k, q in zip(self._null_dim, chains_q, strict=True)
         ):
-            raise ValueError("each posture tendon must list the arm's chain of joints")
+            raise ValueError("each posture tendon must list its group's chain of joints")
         # Springs between pairs of arms, and the bases' velocity servos.
         self._springs: dict[str, np.ndarray] = {}
         for first, second in springs:
@@ -380,10 +480,10 @@ class CartesianImpedance:
         self._eye = np.broadcast_to(np.eye(6), (n, 6, 6))
         self._k = np.zeros((n, 6))
         self._identity_gears = True
-        self._y = np.empty(6)
-        self._jv = np.empty(6)
-        self._jjt = np.empty((6, 6))
-        self._arm_jac = [np.empty((6, q.size)) for q in chains_q]
+        # Per posture group: its stacked Jacobian (6 m, n) and the work arrays of _project.
+        rows_g = [TASK_DIM * len(g) for g in self._groups]
+        self._null_work = [(np.empty(r), np.empty(r), np.empty((r, r))) for r in rows_g]
+        self._arm_jac = [np.empty((r, q.size)) for r, q in zip(rows_g, chains_q, strict=True)]
         self._joint_axes = [np.eye(q.size) for q in chains_q]
         self._gear = model.actuator_gear[self._imp].reshape(n, 6, 6)  # views into the model
         self._bias = model.actuator_biasprm[self._imp]
@@ -408,10 +508,11 @@ class CartesianImpedance:
         self._R_rows = list(self._R)
         self._jac_rows = [(self._jac[a, :3], self._jac[a, 3:]) for a in range(n)]
 
-        #: Posture q_0 the nullspace term pulls each arm's chain to [rad], one (n,) per arm.
-        postures = [np.asarray(chain_posture(self.parts, p), dtype=float) for p in arms]
-        # Arms whose chains share one (k, n) shape (000's two Pandas) keep the bases and the
-        # postures as arrays over arms, so the posture terms of all arms cost one numpy call.
+        #: Posture q_0 the nullspace term pulls each posture group's joints to [rad], one (n,)
+        #: per group (per arm where no arms share joints).
+        postures = [_group_posture(self.parts, g) for g in groups]
+        # Groups that share one (k, n) shape (000's two Pandas) keep the bases and the
+        # postures as arrays over groups, so the posture terms of all cost one numpy call.
         self._uniform = (
             len({(k, q.size) for k, q in zip(self._null_dim, chains_q, strict=True)}) == 1
         )
@@ -431,10 +532,11 @@ class CartesianImpedance:
         """
         n = len(self.sides)
         if data is not None:
-            for i, h in enumerate(self.arms.values()):
+            for h in self.arms.values():
                 data.mocap_pos[h.mocap_id] = data.site_xpos[h.site_id]
                 mujoco.mju_mat2Quat(data.mocap_quat[h.mocap_id], data.site_xmat[h.site_id])
-                self.posture[i] = data.qpos[self._chain_qpos[i]]
+            for g, qpos in enumerate(self._chain_qpos):
+                self.posture[g] = data.qpos[qpos]
             for ids in self._bases.values():
                 data.ctrl[ids] = 0.0
         self._bias[:] = 0.0
@@ -718,9 +820,9 @@ class CartesianImpedance:
         )
 
     def _null_vectors(self, jac: np.ndarray) -> np.ndarray | list[np.ndarray]:
-        """Per arm, an orthonormal basis (k, n) of ker J, continuous in time: each previous
-        basis vector projected on ker J, less its components along the vectors kept before it
-        (Gram-Schmidt).
+        """Per posture group, an orthonormal basis (k, n) of the kernel of its stacked chain
+        Jacobian, continuous in time: each previous basis vector projected on the kernel, less
+        its components along the vectors kept before it (Gram-Schmidt).
 
         ``(I - J^T (J J^T)^-1 J) v``; where that is shorter than 0.1 |v| (v fell almost into
         the row space of J, or along the vectors already kept) the vector starts afresh from the
@@ -728,36 +830,57 @@ class CartesianImpedance:
         overhead is the cost. A chain of six joints or fewer has no kernel (k = 0).
         """
         out = np.empty_like(self.null) if self._uniform else [np.empty_like(b) for b in self.null]
-        jjt = self._jjt
-        for a, dofs in enumerate(self._dofs):
-            previous = self.null[a]
-            basis = out[a]
+        for g, dofs in enumerate(self._dofs):
+            previous = self.null[g]
+            basis = out[g]
             if not basis.size:
                 continue
-            arm_jac = self._arm_jac[a]
-            arm_jac[:] = jac[a][:, dofs]
+            arm_jac = self._arm_jac[g]
+            for r, a in enumerate(self._groups[g]):
+                arm_jac[TASK_DIM * r : TASK_DIM * (r + 1)] = jac[a][:, dofs]
+            dependent, coupling = self._dependent[g]
+            if dependent.size:  # J_eff = J_chain + J_dep S (module docstring)
+                for r, a in enumerate(self._groups[g]):
+                    arm_jac[TASK_DIM * r : TASK_DIM * (r + 1)] += jac[a][:, dependent] @ coupling
+            work = self._null_work[g]
+            jjt = work[2]
             mujoco.mju_mulMatMatT(jjt, arm_jac, arm_jac)
             mujoco.mju_cholFactor(jjt, 1e-12)
             for i in range(basis.shape[0]):
                 n = basis[i]
-                norm = self._project(arm_jac, n, previous[i], basis[:i])
-                for axis in self._joint_axes[a] if norm <= 0.1 else ():
-                    norm = self._project(arm_jac, n, axis, basis[:i])
+                norm = self._project(arm_jac, n, previous[i], basis[:i], work)
+                for axis in self._joint_axes[g] if norm <= 0.1 else ():
+                    norm = self._project(arm_jac, n, axis, basis[:i], work)
                     if norm > 0.1:
                         break
                 n /= norm
         return out
 
     def _project(
-        self, arm_jac: np.ndarray, n: np.ndarray, v: np.ndarray, kept: np.ndarray
+        self,
+        arm_jac: np.ndarray,
+        n: np.ndarray,
+        v: np.ndarray,
+        kept: np.ndarray,
+        work: tuple[np.ndarray, np.ndarray, np.ndarray],
     ) -> float:
-        """``n = v - J^T (J J^T)^-1 J v`` (J J^T factored in ``_jjt``), less its components
-        along the unit rows of ``kept``; returns |n|."""
-        jv, y = self._jv, self._y
+        """``n = v - J^T (J J^T)^-1 J v`` (J J^T factored in ``work[2]``; ``work[:2]`` scratch
+        of J's rows), less its components along the unit rows of ``kept``; returns |n|."""
+        jv, y, jjt = work
         mujoco.mju_mulMatVec(jv, arm_jac, v)
-        mujoco.mju_cholSolve(y, self._jjt, jv)
+        mujoco.mju_cholSolve(y, jjt, jv)
         mujoco.mju_mulMatTVec(n, arm_jac, y)
         mujoco.mju_sub(n, v, n)
         for b in kept:
             n -= mujoco.mju_dot(n, b) * b
         return math.sqrt(mujoco.mju_dot(n, n))
+
+
+def _group_posture(parts: tuple[RobotPart, ...], group: Sequence[RobotPart]) -> np.ndarray:
+    """A posture group's q_0 along :func:`group_joints`, from its arms' chain postures (a
+    shared carrier's joints take the first arm's values: a carrier gives one posture)."""
+    by_joint: dict[str, float] = {}
+    for arm in group:
+        for joint, q0 in zip(chain_joints(parts, arm), chain_posture(parts, arm), strict=True):
+            by_joint.setdefault(joint, q0)
+    return np.array([by_joint[j] for j in group_joints(parts, group)], dtype=float)
