@@ -440,7 +440,8 @@ class CartesianImpedance:
             k * q.size for k, q in zip(self._null_dim, chains_q, strict=True)
         ):
             raise ValueError("each posture tendon must list its group's chain of joints")
-        # Springs between pairs of arms, and the bases' velocity servos.
+        # Springs between pairs of arms (gears identity until a full K asks otherwise), and the
+        # bases' velocity servos.
         self._springs: dict[str, np.ndarray] = {}
         for first, second in springs:
             key = spring_key(first, second)
@@ -750,11 +751,29 @@ class CartesianImpedance:
         return y
 
     def _write_spring(self, key: str, spring: SpringReference, ids: np.ndarray) -> None:
-        bias = self._model.actuator_biasprm
+        """A diagonal spring on identity gears; a full K (6, 6) on six actuators whose gears
+        are K's eigenvectors e_i (as the arms' impedance), the damping taken in that basis
+        (``d_i = e_i^T D e_i``: exact where D and K share eigenvectors, e.g. D ∝ K)."""
+        model = self._model
+        bias = model.actuator_biasprm
         k = np.asarray(spring.stiffness, dtype=float)
-        bias[ids, 0] = k * np.asarray(spring.offset, dtype=float)
-        bias[ids, 1] = -k
-        bias[ids, 2] = -np.asarray(spring.damping, dtype=float)
+        d = np.asarray(spring.damping, dtype=float)
+        offset = np.asarray(spring.offset, dtype=float)
+        if k.ndim == 1 and d.ndim == 1:
+            model.actuator_gear[ids] = np.eye(6)
+            bias[ids, 0] = k * offset
+            bias[ids, 1] = -k
+            bias[ids, 2] = -d
+            return
+        full_k = np.diag(k) if k.ndim == 1 else 0.5 * (k + k.T)
+        full_d = np.diag(d) if d.ndim == 1 else 0.5 * (d + d.T)
+        gains, eigvecs = np.linalg.eigh(full_k)
+        rows = eigvecs.T  # rows[i] is e_i
+        gains = np.maximum(gains, 0.0)
+        model.actuator_gear[ids] = rows
+        bias[ids, 0] = gains * (rows @ offset)
+        bias[ids, 1] = -gains
+        bias[ids, 2] = -np.maximum(np.einsum("ij,jk,ik->i", rows, full_d, rows), 0.0)
 
     def _base_velocity(self, key: str, base: BaseVelocityReference) -> np.ndarray:
         return np.asarray(base.velocity, dtype=float)
@@ -762,9 +781,13 @@ class CartesianImpedance:
     # -- rows: what sessions record and datasets export ---------------------------------------
     def reference_names(self, side: str) -> tuple[str, ...]:
         """Names of one key's reference row: for an arm its pose, then K (6x6, row-major); for a
-        spring K, D and the offset (6 each); for a base its velocity (x, y, yaw)."""
+        spring K and D (6x6 each, row-major) and the offset (6); for a base its velocity (x, y,
+        yaw)."""
         if side in self._springs:
-            return tuple(f"{side}/{g}/{i}" for g in ("K", "D", "offset") for i in range(6))
+            full = tuple(
+                f"{side}/{g}/{i}{j}" for g in ("K", "D") for i in range(6) for j in range(6)
+            )
+            return (*full, *(f"{side}/offset/{i}" for i in range(6)))
         if side in self._bases:
             return tuple(f"{side}/velocity/{a}" for a in ("x", "y", "yaw"))
         self.side_index(side)
@@ -781,7 +804,9 @@ class CartesianImpedance:
         return [*reference.pos, *reference.quat_wxyz, *k.reshape(-1)]
 
     def _spring_row(self, key: str, spring: SpringReference) -> list[float]:
-        return [*spring.stiffness, *spring.damping, *spring.offset]
+        k, d = (np.asarray(m, dtype=float) for m in (spring.stiffness, spring.damping))
+        k, d = (m if m.ndim == 2 else np.diag(m) for m in (k, d))
+        return [*k.reshape(-1), *d.reshape(-1), *spring.offset]
 
     def _base_row(self, key: str, base: BaseVelocityReference) -> list[float]:
         return [*base.velocity]
@@ -804,7 +829,12 @@ class CartesianImpedance:
             raise ValueError(f"{side}: a reference row is {size} finite numbers, got {row.shape}")
         if side in self._springs:
             first, second = side.split("~")
-            return SpringReference((first, second), row[:6].copy(), row[6:12].copy(), row[12:])
+            k, d = row[:36].reshape(6, 6), row[36:72].reshape(6, 6)
+            k, d = (
+                np.diag(m).copy() if not np.any(m[~np.eye(6, dtype=bool)]) else m.copy()
+                for m in (k, d)
+            )
+            return SpringReference((first, second), k, d, row[72:].copy())
         if side in self._bases:
             return BaseVelocityReference(row.copy())
         quat = row[3:7].copy()

@@ -73,9 +73,11 @@ class SpringReference:
 
     The displacement is that of the first end-effector site from the second, expressed in the
     second's frame (translation [m], then the rotation vector [rad]), as MuJoCo's site
-    transmission with a reference site measures it; the spring applies, per axis,
-    ``-stiffness (x - offset) - damping x'`` (diagonal gains: [N/m] x3, [Nm/rad] x3; [N s/m]
-    x3, [Nm s/rad] x3) to both parts, equal and opposite.
+    transmission with a reference site measures it; the spring applies
+    ``-stiffness (x - offset) - damping x'`` to both parts, equal and opposite. ``stiffness``
+    and ``damping``: diagonals (6,) — [N/m] x3, [Nm/rad] x3; [N s/m] x3, [Nm s/rad] x3 — or full
+    symmetric positive semi-definite (6, 6) matrices in the second's frame (004 §V-C's full
+    3x3 K_t, K_r; the damping is applied in K's eigenbasis).
     """
 
     parts: tuple[str, str]
