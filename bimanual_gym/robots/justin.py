@@ -39,7 +39,7 @@ joined to its link angle q by a spring of the joint stiffness K (a fixed tendon 
 stiffness K: ``τ = K(θ - q)``). The motors form a massless kinematic copy of the link chain
 (the *motor chain*: bodies with no mass to speak of, whose joints are the motor angles), so
 that the site of its hand is at FK(θ): the outer loop's Cartesian springs act on the motors
-through it, natively (control/justin_control.py). B enters as the joints' armature, which is
+through it, natively (control/two_arm_compliance.py). B enters as the joints' armature, which is
 exactly eq. 2's reduced model (diagonal B, no gyroscopic coupling). Values
 (:data:`LWR_JOINT_STIFFNESS`, :data:`LWR_MOTOR_INERTIA`) are ours, of the order Albu-Schäffer,
 Ott and Hirzinger report for the LWR-III (IJRR 26(1), 2007: joint stiffness of the order of
@@ -103,7 +103,7 @@ class JustinConfig:
     ``torque_gain`` K_τ and ``torque_derivative_gain`` K_s [s] of eq. 3 (scalars: the same
     for every joint; ours): the loop scales the motor inertia to (1 + K_τ)^-1 B (004 §V-A,
     footnote 3) and adds (1 + K_τ)^-1 K_s K of damping on the joint deflection (see
-    control/justin_control.py for how the 3 kHz loop is represented).
+    control/two_arm_compliance.py for how the 3 kHz loop is represented).
     """
 
     flexible: bool = False
@@ -335,7 +335,9 @@ def _coupling_tendons(spec: mujoco.MjSpec, prefix: str) -> None:
     level = spec.add_tendon(name=f"{prefix}torso/chest_level")
     for joint in (*TORSO_JOINTS[1:], TORSO_PASSIVE):
         level.wrap_joint(prefix + joint, 1.0)
-    spec.add_equality(type=mujoco.mjtEq.mjEQ_TENDON, name1=f"{prefix}torso/chest_level")
+    spec.add_equality(
+        type=mujoco.mjtEq.mjEQ_TENDON, name1=f"{prefix}torso/chest_level", solref=[0.002, 1.0]
+    )
     if not prefix:
         pitch = spec.add_tendon(name="torso/pitch_sum")
         for joint in TORSO_JOINTS[1:]:
