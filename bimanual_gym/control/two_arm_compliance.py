@@ -306,6 +306,7 @@ def add_level_frame(spec: mujoco.MjSpec, hand_site: str) -> str:
     differentiate that frame's turn: not a potential force.) Returns the frame's site name."""
     body = spec.worldbody.add_body(name=LEVEL_FRAME, gravcomp=1.0)
     body.mass, body.inertia, body.explicitinertial = 1e-3, [1e-7, 1e-7, 1e-7], True
+    body.ipos = [0.0, 0.0, 0.0]
     for name, axis in zip("xyz", np.eye(3), strict=True):
         body.add_joint(name=f"{LEVEL_FRAME}/{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
     body.add_site(name=LEVEL_FRAME, group=5)
@@ -343,6 +344,9 @@ class JustinRobots:
     def build(self, spec: mujoco.MjSpec) -> None:
         """The arm springs and the posture term (control/impedance.py) and the coupling spring,
         whose reference is the level frame at the left hand (:func:`add_level_frame`)."""
+        # MuJoCo cannot put a tree with a tendon equality to sleep (004's cable coupling is
+        # one): no sleeping in Justin's scenes.
+        spec.option.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
         parts = justin_parts(self.config, motor=self.config.flexible)
         add_cartesian_impedance(spec, parts)
         left = f"{'motor/' if self.config.flexible else ''}{COUPLING[1]}/ee"

@@ -367,7 +367,9 @@ def justin_spec(config: JustinConfig | None = None) -> mujoco.MjSpec:
         for side in SIDES:
             _arm(builder, chest, side, motor)
         _coupling_tendons(spec, "motor/" if motor else "")
-    spec.worldbody.first_body().first_body().sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
+    # Under control the robot must respond to every new target: its moving trees never sleep.
+    for root in stand.bodies:
+        root.sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
     if config.flexible:
         drives = [(TORSO_JOINTS, TORSO_JOINT_STIFFNESS)] + [
             (tuple(f"{side}/{j}" for j in LWR_JOINTS), LWR_JOINT_STIFFNESS) for side in SIDES
