@@ -6,8 +6,8 @@ compliance (Justin): an interface and a robot family composed freely (issue 17).
 * **Channels**: the 56 of :class:`~bimanual_gym.interface.myo_armbands.MyoArmbands` (three IMUs
   and two EMG armbands per arm, unchanged), then ``chest_imu`` (a quaternion, wxyz, the chest
   sensor's orientation in the world frame Ψ0; identity: standing upright, facing +x).
-* **Chest → torso posture** (:func:`torso_posture`): the chest's turn about the vertical (yaw)
-  sets the torso roll, its forward lean (the angle of the chest's z axis from the vertical,
+* **Chest → torso posture** (:func:`torso_posture`): the chest's turn about the vertical (the
+  twist of its swing-twist decomposition) sets the torso roll, its forward lean (the angle of the chest's z axis from the vertical,
   signed by its forward component) the first pitch joint; the second pitch joint stays at its
   lower limit ``max(0, -q2)`` (004 §III-B), so a backward lean keeps the upper link vertical.
   Clipped to the joints' ranges. The torso posture enters as the nullspace posture of the
@@ -61,10 +61,10 @@ class ChestState:
 def torso_posture(chest_wxyz: np.ndarray) -> np.ndarray:
     """Torso joint angles (roll, pitch1, pitch2) [rad] for a chest orientation (module doc)."""
     w, x, y, z = (float(v) for v in chest_wxyz)
-    # The chest's x (forward) and z (up) axes in the world.
-    fwd = (1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y))
-    up = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
-    yaw = math.atan2(fwd[1], fwd[0])
+    # Turn: the twist about the vertical (swing-twist decomposition; defined at any lean).
+    yaw = 2.0 * math.atan2(z, w)
+    yaw = math.atan2(math.sin(yaw), math.cos(yaw))
+    up = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))  # chest z, world
     # Lean: the up axis's angle from the vertical, forward (along the heading) positive.
     forward = up[0] * math.cos(yaw) + up[1] * math.sin(yaw)
     lean = math.atan2(forward, up[2])
