@@ -168,7 +168,7 @@ def test_stiffness_indices_set_the_springs_within_their_ranges():
     np.testing.assert_allclose(np.diag(k_right), [175, 175, 475, 23.75, 23.75, 23.75])
     # The coupling spring from the weaker arm's index: 100 + 600 * 0.25 = 250 N/m, horizontal.
     coupling = refs[COUPLING_KEY]
-    np.testing.assert_allclose(np.diag(coupling.stiffness)[:3], [250, 250, 0], atol=1e-9)
+    np.testing.assert_allclose(coupling.stiffness, [250, 250, 0, 0, 0, 0], atol=1e-9)
     np.testing.assert_allclose(coupling.offset[:3], [0.0, -0.2, 0.0])
     np.testing.assert_allclose(refs["torso"].q_rad, 0.0, atol=1e-12)
 

@@ -85,7 +85,8 @@ def _potential(model, data, refs) -> float:
     spring = refs[COUPLING_KEY]
     p_r, _, _ = _hand(model, data, COUPLING[0])
     x = p_r - data.site_xpos[model.site(LEVEL_FRAME).id] - spring.offset[:3]
-    v += 0.5 * x @ spring.stiffness[:3, :3] @ x
+    k = np.asarray(spring.stiffness)
+    v += 0.5 * x @ (k if k.ndim == 2 else np.diag(k))[:3, :3] @ x
     return v
 
 
@@ -113,7 +114,7 @@ def test_torques_are_the_gradient_of_the_potential(seed):
         spring = SpatialSpring(_random_psd(rng, 300.0), rng.uniform(10, 40) * np.eye(3))
         refs[side] = PoseReference(*desired[side], spring.in_frame(desired[side][1]))
     coupling = refs[COUPLING_KEY]
-    k_c = coupling.stiffness.copy()
+    k_c = np.zeros((6, 6))
     k_c[:3, :3] = _random_psd(rng, 300.0)
     refs[COUPLING_KEY] = type(coupling)(coupling.parts, k_c, np.zeros(6), coupling.offset)
     ctrl.command(data, refs)

@@ -158,6 +158,12 @@ class TwoArmCompliance:
         orientation, which the level frame does not measure)."""
         return SpatialSpring(horizontal(self.coupling), np.zeros((3, 3)))
 
+    def arm_stiffness(self, frame_quat_wxyz: np.ndarray) -> np.ndarray:
+        """:meth:`arm_spring` in the desired frame (6x6): :func:`arm_stiffness`."""
+        return arm_stiffness(
+            self.arm_vertical, self.arm_horizontal, self.arm_rotational, frame_quat_wxyz
+        )
+
     def references(
         self, desired: Mapping[str, tuple[np.ndarray, np.ndarray]]
     ) -> dict[str, PoseReference | SpringReference]:
@@ -165,10 +171,9 @@ class TwoArmCompliance:
         (side -> (pos [m], quat wxyz), world): the coupling spring's rest displacement is the
         desired frames' (the hands pulled to the separation the operator commands: commanding
         them closer than the bin is wide squeezes it)."""
-        arm = self.arm_spring()
         refs: dict[str, PoseReference | SpringReference] = {
             side: PoseReference(
-                np.asarray(pos, dtype=float), np.asarray(q, dtype=float), arm.in_frame(q)
+                np.asarray(pos, dtype=float), np.asarray(q, dtype=float), self.arm_stiffness(q)
             )
             for side, (pos, q) in desired.items()
         }
@@ -176,25 +181,46 @@ class TwoArmCompliance:
         return refs
 
     def coupling_reference(
-        self, desired: Mapping[str, tuple[np.ndarray, np.ndarray]]
+        self, desired: Mapping[str, tuple[np.ndarray, np.ndarray]], stiffness: float | None = None
     ) -> SpringReference:
         """V_rl as a :class:`SpringReference` in the level frame (world axes at the left hand:
         :func:`add_level_frame`): K_t as given, the rest displacement the desired frames', and
-        critical damping for ``coupling_mass_kg`` along each principal direction."""
+        critical damping for ``coupling_mass_kg`` along each principal direction;
+        ``stiffness`` [N/m]: instead of :attr:`coupling` (the operator mapping's)."""
         (p_r, _), (p_l, _) = desired[COUPLING[0]], desired[COUPLING[1]]
-        k = np.zeros((6, 6))
-        k[:3, :3] = self.coupling_spring().translational
-        gains, vecs = np.linalg.eigh(k)
-        d = (
-            vecs
-            @ np.diag(
-                2.0 * self.damping_ratio * np.sqrt(np.maximum(gains, 0.0) * self.coupling_mass_kg)
-            )
-            @ vecs.T
-        )
+        c = self.coupling if stiffness is None else float(stiffness)
+        # Horizontal K_t in the level frame is diagonal: k along x and y, nothing else.
+        k, d = np.zeros(6), np.zeros(6)
+        k[:2] = c
+        d[:2] = 2.0 * self.damping_ratio * math.sqrt(max(c, 0.0) * self.coupling_mass_kg)
         offset = np.zeros(6)
         offset[:3] = np.asarray(p_r, float) - np.asarray(p_l, float)
         return SpringReference(COUPLING, k, d, offset)
+
+
+def arm_stiffness(
+    vertical: float, horizontal: float, rotational: float, frame_quat_wxyz: np.ndarray
+) -> np.ndarray:
+    """The 6x6 stiffness of an arm spring in its desired frame R (what
+    :meth:`SpatialSpring.in_frame` gives for K_t = k_v e_z e_zᵀ + k_h (I - e_z e_zᵀ) and an
+    isotropic K_r, without building one): ``Rᵀ K_t R = k_h I + (k_v - k_h) n nᵀ``, n = Rᵀ e_z
+    (the vertical in the desired frame), and ``k_r I``. Once per arm and operator step."""
+    w, x, y, z = (float(v) for v in frame_quat_wxyz)
+    norm2 = w * w + x * x + y * y + z * z
+    # Rᵀ e_z is R's third row: (2(xz - wy), 2(yz + wx), 1 - 2(x² + y²)) for a unit quaternion.
+    n = (2 * (x * z - w * y) / norm2, 2 * (y * z + w * x) / norm2, 1 - 2 * (x * x + y * y) / norm2)
+    a, h, r = vertical - horizontal, horizontal, rotational
+    # Python floats: a handful of products, where numpy's per-call cost would dominate.
+    return np.array(
+        [
+            [a * n[0] * n[0] + h, a * n[0] * n[1], a * n[0] * n[2], 0.0, 0.0, 0.0],
+            [a * n[1] * n[0], a * n[1] * n[1] + h, a * n[1] * n[2], 0.0, 0.0, 0.0],
+            [a * n[2] * n[0], a * n[2] * n[1], a * n[2] * n[2] + h, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, r, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, r, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, r],
+        ]
+    )
 
 
 class JustinController:

@@ -106,7 +106,7 @@ class _Episode:
     time: float = 0.0
     max_tilt: float = 0.0
     squeeze: list[float] = field(default_factory=list)
-    grasp_ref: np.ndarray | None = None  # the bin in the hands' midpoint frame at the grasp
+    grasp_ref: tuple[float, float, float] | None = None  # the bin in the hands' frame, at grasp
     slip: float = 0.0
     peak_torso: float = 0.0
     peak_arms: float = 0.0
@@ -265,19 +265,25 @@ class BinCarry:
         ep.peak_arms = max(ep.peak_arms, float(np.abs(data.qfrc_actuator[self._arm_dofs]).max()))
         if not all(pads):
             return
-        touch = data.sensordata[self._touch]
-        ep.squeeze.append(float(touch.min()))
-        # The bin in the frame of the hands' midpoint (x along the left-to-right line, level).
-        left, right = (data.site_xpos[s] for s in self._hand_sites)
-        mid = 0.5 * (left + right)
-        across = right - left
-        across[2] = 0.0
-        across /= max(float(np.linalg.norm(across)), 1e-9)
-        frame = np.stack([np.cross([0.0, 0.0, 1.0], across), across, [0.0, 0.0, 1.0]])
-        local = frame @ (pos - mid)
+        sd = data.sensordata
+        ep.squeeze.append(float(min(sd[self._touch[0]], sd[self._touch[1]])))
+        # The bin in the level frame of the hands' midpoint, its y along the left-to-right line
+        # (plain floats: a few products per step).
+        (lx, ly, lz), (rx, ry, rz) = (data.site_xpos[s].tolist() for s in self._hand_sites)
+        ax, ay = rx - lx, ry - ly
+        norm = max(math.hypot(ax, ay), 1e-9)
+        ax, ay = ax / norm, ay / norm
+        bx, by, bz = (
+            pos[0] - 0.5 * (lx + rx),
+            pos[1] - 0.5 * (ly + ry),
+            pos[2] - 0.5 * (lz + rz),
+        )
+        local = (ay * bx - ax * by, ax * bx + ay * by, bz)
         if ep.grasp_ref is None:
             ep.grasp_ref = local
-        ep.slip = max(ep.slip, float(np.linalg.norm(local - ep.grasp_ref)))
+        g = ep.grasp_ref
+        slip = math.sqrt((local[0] - g[0]) ** 2 + (local[1] - g[1]) ** 2 + (local[2] - g[2]) ** 2)
+        ep.slip = max(ep.slip, slip)
 
     def metrics(self) -> dict[str, float]:
         """The measures of the module docstring for this episode so far."""

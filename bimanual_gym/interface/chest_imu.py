@@ -7,9 +7,10 @@ compliance (Justin): an interface and a robot family composed freely (issue 17).
   and two EMG armbands per arm, unchanged), then ``chest_imu`` (a quaternion, wxyz, the chest
   sensor's orientation in the world frame Ψ0; identity: standing upright, facing +x).
 * **Chest → torso posture** (:func:`torso_posture`): the chest's turn about the vertical (the
-  twist of its swing-twist decomposition) sets the torso roll, its forward lean (the angle of the chest's z axis from the vertical,
-  signed by its forward component) the first pitch joint; the second pitch joint stays at its
-  lower limit ``max(0, -q2)`` (004 §III-B), so a backward lean keeps the upper link vertical.
+  twist of its swing-twist decomposition) sets the torso roll, its forward lean (the angle of
+  the chest's z axis from the vertical, signed by its forward component) the first pitch
+  joint; the second pitch joint stays at its lower limit ``max(0, -q2)`` (004 §III-B), so a
+  backward lean keeps the upper link vertical.
   Clipped to the joints' ranges. The torso posture enters as the nullspace posture of the
   two-arm controller (control/two_arm_compliance.py): leaning moves the torso without moving
   the hands' targets.
@@ -35,7 +36,7 @@ import numpy as np
 
 from bimanual_gym.channels import SIDES, ChannelLayout, quat, values
 from bimanual_gym.control.references import JointReference, PoseReference
-from bimanual_gym.control.two_arm_compliance import COUPLING_KEY, TwoArmCompliance
+from bimanual_gym.control.two_arm_compliance import COUPLING_KEY, TwoArmCompliance, arm_stiffness
 from bimanual_gym.interface.myo_armbands import MyoArmbands, MyoConfig
 from bimanual_gym.interface.myo_state import MyoArmState
 from bimanual_gym.interface.operator_command import ArmCommand, Control
@@ -175,6 +176,7 @@ class JustinTeleimpedance:
 
     def __init__(self, ranges: SpringRanges | None = None) -> None:
         self.ranges = ranges or SpringRanges()
+        self._coupling = TwoArmCompliance()  # the coupling's damping ratio and mass
 
     def reset(self) -> None:
         pass
@@ -189,18 +191,17 @@ class JustinTeleimpedance:
         refs: dict[str, object] = {}
         for side, state in arms.items():
             s = state.stiffness_index
-            compliance = TwoArmCompliance(
-                arm_vertical=r.at("arm_vertical", s),
-                arm_horizontal=r.at("arm_horizontal", s),
-                arm_rotational=r.at("arm_rotational", s),
+            stiffness = arm_stiffness(
+                r.at("arm_vertical", s),
+                r.at("arm_horizontal", s),
+                r.at("arm_rotational", s),
+                state.hand_quat_wxyz,
             )
-            spring = compliance.arm_spring()
             refs[side] = PoseReference(
                 np.asarray(state.hand_pos, float),
                 np.asarray(state.hand_quat_wxyz, float),
-                spring.in_frame(state.hand_quat_wxyz),
+                stiffness,
             )
-        coupling = TwoArmCompliance(coupling=r.at("coupling", grip))
-        refs[COUPLING_KEY] = coupling.coupling_reference(desired)
+        refs[COUPLING_KEY] = self._coupling.coupling_reference(desired, r.at("coupling", grip))
         refs["torso"] = JointReference(operator[CHEST].torso_q_rad.copy())  # type: ignore[union-attr]
         return refs
