@@ -195,3 +195,19 @@ def test_the_simulated_operator_carries_the_bin_in_45_of_50_episodes():
         env.close()
     print(f"BinCarry-v0, simulated operator: {sum(wins)}/50 seeded successes")
     assert sum(wins) >= 45
+
+
+def test_flexible_joints_carry_the_bin_too():
+    """004 eq. 1-2 (robot=JustinConfig(flexible=True)): the same operator, seed 0, succeeds;
+    the peak torques are the motors'."""
+    from bimanual_gym.robots.justin import JustinConfig
+
+    operator = BinCarryOperator(seed=0)
+    env = gym.make(ENV_ID, operator=operator.myo_config(), robot=JustinConfig(flexible=True))
+    obs, info = env.reset(seed=0)
+    operator.reset(env.unwrapped)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, _, terminated, truncated, info = env.step(operator.act(obs))
+    assert info["is_success"] and not info.get("diverged", False)
+    assert info["metrics"]["peak_arm_torque_nm"] > 1.0

@@ -364,6 +364,12 @@ class JustinRobots:
     def sides(self) -> tuple[str, ...]:
         return tuple(p.name for p in arm_parts(self.parts))
 
+    @property
+    def actuated_parts(self) -> tuple[RobotPart, ...]:
+        """The parts as the controller drives them: the links' (rigid joints) or the motors'
+        (flexible: the springs' torques are motor torques)."""
+        return justin_parts(self.config, motor=self.config.flexible)
+
     def new_spec(self) -> mujoco.MjSpec:
         return justin_spec(self.config)
 

@@ -23,7 +23,7 @@ the table and sets it down upright.
   that cancels between the hands — its mean and variance while both pads touch [N], the bin's
   maximum tilt [deg], its slip in the hands [m] (the largest displacement of the bin's centre
   in the frame of the hands' midpoint, from the moment both pads touch it), and the peak
-  actuator torques of the torso and of the arms [Nm].
+  actuator torques of the torso and of the arms [Nm] (the motors' with flexible joints).
 """
 
 from __future__ import annotations
@@ -193,7 +193,7 @@ class BinCarry:
             kind: np.array(
                 [
                     model.joint(j).dofadr[0]
-                    for p in self.robots.parts
+                    for p in self.robots.actuated_parts
                     if p.kind is kind
                     for j in p.joints
                 ]
