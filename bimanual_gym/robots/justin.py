@@ -263,7 +263,10 @@ def _torso(builder: _Builder, root, motor: bool):
             size=[0.06, 0.09, 0.05],
             rgba=[0.3, 0.3, 0.3, 1.0],
         )
-        head.add_camera(name="head", pos=[0.06, 0.0, 0.0], xyaxes=[0, -1, 0, 0.7, 0, 0.7])
+        # 004 §III-C's stereo head, looking 45° down; its 58° x 44° field of view (Table II).
+        head.add_camera(
+            name="head", pos=[0.06, 0.0, 0.0], xyaxes=[0, -1, 0, 0.7, 0, 0.7], fovy=44.0
+        )
     return chest
 
 
