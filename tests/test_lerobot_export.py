@@ -222,7 +222,8 @@ def test_camera_names_become_feature_keys_lerobot_accepts():
 def test_task_and_robot_fallbacks():
     assert lx.task_description("BoxPickPlace").startswith("BoxPickPlace: pick the box up")
     assert lx.task_description("SomethingNew") == "SomethingNew"
-    assert set(lx.ROBOT_TYPES.values()) == {"bimanual_panda", "bimanual_baxter"}
+    assert set(lx.ROBOT_TYPES.values()) >= {"bimanual_panda", "bimanual_baxter", "dlr_justin"}
+    assert lx.ROBOT_TYPES["BinCarry"] == "dlr_justin"
     assert lx.ROBOT_TYPES["WhiteboardWipe"] == "bimanual_baxter"
 
 
