@@ -147,3 +147,46 @@ def _full_jacobian(model, data, site_id) -> np.ndarray:
     jac = np.zeros((6, model.nv))
     mujoco.mj_jacSite(model, data, jac[:3], jac[3:], site_id)
     return jac
+
+
+def test_justins_posture_term_moves_neither_hand():
+    """On Justin itself (robots/justin.py): 3 torso joints + 2 x 7 and the cable-coupled
+    fourth torso joint; the posture torque (kernel 5) is in the kernel of the hands' stacked
+    effective Jacobian, the passive joint's column folded into the pitch joints' (q4 = -q2 - q3),
+    and the torso does get some of it."""
+    from bimanual_gym.control.two_arm_compliance import JustinRobots
+
+    robots = JustinRobots()
+    spec = robots.new_spec()
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    robots.build(spec)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(11)
+    joints = [j for p in robots.parts for j in p.joints]
+    for j in joints:
+        data.qpos[model.joint(j).qposadr[0]] = rng.uniform(-0.5, 0.5)
+    pitch = [model.joint(f"torso/pitch{i}").qposadr[0] for i in (1, 2, 3)]
+    data.qpos[pitch[0]], data.qpos[pitch[1]] = 0.3, 0.2
+    data.qpos[pitch[2]] = -0.5
+    mujoco.mj_forward(model, data)
+    ctrl = robots.controller(model, ImpedanceConfig(null_stiffness=7.0), 0.02)
+    ctrl.reset(data)
+    ctrl.posture[0] = ctrl.posture[0] + rng.normal(scale=0.3, size=17)
+    refs = {
+        s: PoseReference(r.pos, r.quat_wxyz, np.zeros(6))
+        for s, r in _hold(ctrl.inner, data, model).items()
+    }
+    ctrl.command(data, refs)
+    mujoco.mj_forward(model, data)
+    assert ctrl.inner.null[0].shape == (5, 17)
+    dofs = model.jnt_dofadr[[model.joint(j).id for j in joints]]
+    dep = model.joint("torso/pitch3").dofadr[0]
+    full = np.vstack([_full_jacobian(model, data, h.site_id) for h in ctrl.arms.values()])
+    jac = full[:, dofs].copy()
+    jac[:, 1] -= full[:, dep]
+    jac[:, 2] -= full[:, dep]
+    tau = data.qfrc_actuator[dofs]
+    assert data.qfrc_actuator[dep] == 0.0
+    assert np.abs(tau[:3]).max() > 1e-3
+    np.testing.assert_allclose(jac @ tau, 0.0, atol=1e-8)
