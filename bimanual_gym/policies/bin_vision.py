@@ -30,8 +30,8 @@ Stand-ins and simplifications (ours), each for a reason:
 Accuracy (tests/test_bin_vision.py), 2 mm of depth noise, 96 x 72 pixels: over 15 placements
 (at rest at either end of the table, tilted up to 15° and lifted) the centre's error has a
 median of 0.7 cm and the axis' 0.75°, but the worst were 4.0 cm and 12.6° (a cluster of few
-hypotheses: 13-15 against 25-35 where it is right); about 1.5 s per estimate on one core. Not
-yet used by a shared-autonomy layer (issue 17 point 5's wrapper and study are not done).
+hypotheses: 13-15 against 25-35 where it is right); about 1.5 s per estimate on one core. Used
+by wrappers/bin_grasp_assist.py.
 """
 
 from __future__ import annotations
