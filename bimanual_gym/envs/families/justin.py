@@ -81,7 +81,13 @@ register_family(
                 "area and set it down upright",
             ),
         ),
-        strategies=(Strategy("two-arm-compliance", FAMILY, None, None),),
+        strategies=(
+            Strategy("two-arm-compliance", FAMILY, None, None),
+            # 004 §VI's bin pose aligning the grasp (issue 17 point 5)
+            Strategy(
+                "vision-assisted", FAMILY, "bimanual_gym.wrappers.bin_grasp_assist:BinGraspAssist"
+            ),
+        ),
         operator="bimanual_gym.envs.families.justin:scripted_operator",
         env_kwargs="bimanual_gym.envs.families.justin:env_kwargs",
     )
