@@ -10,7 +10,11 @@ the controller does not take for that key fails with the list of those it takes.
   stiffness for an impedance controller, 000 eq. 7-8; the deadman and the tracked halves of
   003 §V for a kinematic one);
 * :class:`JointReference` — joint positions of one part (003's Omni map, 001's joint mapping);
-* :class:`BaseVelocityReference` — a mobile base's planar velocity (002);
+* :class:`BaseVelocityReference` — a mobile base's planar velocity, world axes;
+* :class:`BodyVelocityReference` — the same in the base's own frame (forward, sideways, yaw
+  rate), as a legged robot's locomotion controller takes it (002 §IV);
+* :class:`OffsetReference` — 002 eq. 1's relative-motion reference: the part's pose at the
+  last anchoring plus an offset, in the frame of the part carrying it, and a gripper command;
 * :class:`SpringReference` — a spring-damper between two parts' end effectors (004's coupling
   spring between the hands), executed natively by MuJoCo (a site transmission whose reference
   site is the other hand's).
@@ -60,6 +64,29 @@ class BaseVelocityReference:
     """A planar mobile base's velocity: x, y [m/s] (world) and yaw rate [rad/s]."""
 
     velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class BodyVelocityReference:
+    """A planar base's velocity in its own frame: forward, sideways [m/s] and yaw rate [rad/s]
+    (what a quadruped's locomotion controller tracks; 002 §IV: "the velocity references for
+    the quadrupeds being respective to the orientation of the quadruped itself")."""
+
+    velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class OffsetReference:
+    """002 eq. 1 on the robot's side: x_sd = x_sd^0 + offset, where x_sd^0 is the end
+    effector's pose (x, y, z [m], roll, pitch, yaw [rad], in the frame of the part carrying the
+    arm) when ``anchor`` last changed or the arm was last engaged; ``offset`` = μ (x_m − x_m^0)
+    is the operator's scaled motion since then. ``engaged`` False: the trigger is released, the
+    arm holds its last target. ``gripper_closed``: the gripper's command (None: unchanged)."""
+
+    offset: np.ndarray
+    anchor: int
+    engaged: bool = True
+    gripper_closed: bool | None = None
 
 
 def spring_key(first: str, second: str) -> str:
