@@ -302,7 +302,7 @@ class LeggedManipulator:
 def add_legged_manipulator(spec: mujoco.MjSpec, robot: LeggedManipulator) -> None:
     """Add ``robot`` to ``spec``'s world: the trunk on its planar joints at the standing height
     (its start pose is the joints' qpos), legs, the arm and its gripper, and the servos."""
-    quad, kin = robot.quadruped, robot.kinematics
+    quad = robot.quadruped
     b = robot.base
     trunk = spec.worldbody.add_body(name=robot.trunk_body, pos=[0.0, 0.0, quad.standing_height_m])
     trunk.sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER  # under control: never asleep
@@ -318,7 +318,7 @@ def add_legged_manipulator(spec: mujoco.MjSpec, robot: LeggedManipulator) -> Non
         rgba=[0.15, 0.15, 0.17, 1.0],
     )
     hx, hy = quad.hip_m
-    thigh, calf = quad.leg_m
+    thigh = quad.leg_m[0]  # the stance: knees bent so the feet are under the hips
     # Standing stance: feet under the hips, 2 cm above the floor (the legs never touch it).
     drop = quad.standing_height_m - 0.035
     forward = math.sqrt(max(thigh**2 - (drop / 2) ** 2, 0.0))  # the knee ahead of the hip

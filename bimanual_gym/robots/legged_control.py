@@ -314,4 +314,4 @@ class LeggedServos:
         if key in self._base_act:
             return BodyVelocityReference(row.copy())
         grip = None if row[8] < -0.5 else bool(row[8] >= 0.5)
-        return OffsetReference(row[:6].copy(), int(round(row[6])), bool(row[7] >= 0.5), grip)
+        return OffsetReference(row[:6].copy(), round(float(row[6])), bool(row[7] >= 0.5), grip)
