@@ -1,0 +1,114 @@
+"""002 §II-B's finger triggers: fingers closed by distance (eq. 3), the thumbs-up by angle (eq. 4).
+
+* A finger is **closed** when the distance r from its tip to the hand's centre link is below
+  its threshold s (002 §II-B: "once each distance is below a tuned threshold, the finger is
+  considered closed"; eq. 3 prints ``r ≥ s``, which is the open state: we follow the text).
+* The **thumbs-up** holds when each Euler angle w of the thumb's end link relative to its base
+  link is at or above its threshold s_thumb (eq. 4; an axis that does not matter has the
+  threshold −π).
+* **Hysteresis** (our extension, not in 002): a closed finger opens again only once r exceeds
+  s + h, a thumbs-up ends only once an angle drops below s_thumb − h_thumb, so a finger
+  hovering at its threshold does not flicker the trigger (``tests/test_mocap_gloves.py``).
+* **Calibration** (002: "a tuned threshold", per user): :func:`calibrate` takes a short cued
+  recording — the hand open, then a fist, then a thumbs-up — and puts each finger's threshold
+  halfway between its open and closed medians, the hysteresis at a quarter of that gap; the
+  thumb's likewise on the axis that separates thumbs-up from thumb-in the most.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+FINGERS = ("index", "middle", "ring", "pinky")
+
+
+@dataclass(frozen=True)
+class TriggerThresholds:
+    """One user's trigger thresholds (module docstring).
+
+    ``finger_m``: s per finger (index, middle, ring, pinky) [m]; ``finger_hysteresis_m``: h
+    [m]; ``thumb_rad``: s_thumb per Euler axis (roll, pitch, yaw of the end link relative to
+    the base link) [rad]; ``thumb_hysteresis_rad``. Defaults: our reading of an adult hand
+    (finger tips 8–10 cm from the palm's centre open, 3–4 cm in a fist; the thumb's end link
+    pitched up by about 1 rad in a thumbs-up), to be replaced by :func:`calibrate`.
+    """
+
+    finger_m: tuple[float, float, float, float] = (0.06, 0.06, 0.055, 0.05)
+    finger_hysteresis_m: float = 0.008
+    thumb_rad: tuple[float, float, float] = (-math.pi, 0.6, -math.pi)
+    thumb_hysteresis_rad: float = 0.1
+
+    def __post_init__(self) -> None:
+        if len(self.finger_m) != 4 or not all(0.0 < s < 0.25 for s in self.finger_m):
+            raise ValueError(f"finger_m: 4 thresholds in (0, 0.25) m, got {self.finger_m}")
+        if len(self.thumb_rad) != 3 or not all(-math.pi <= s <= math.pi for s in self.thumb_rad):
+            raise ValueError(f"thumb_rad: 3 angles in [-π, π], got {self.thumb_rad}")
+        for name in ("finger_hysteresis_m", "thumb_hysteresis_rad"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+
+
+def fingers_closed(
+    distance_m: np.ndarray, was_closed: np.ndarray, thresholds: TriggerThresholds
+) -> np.ndarray:
+    """eq. 3 with hysteresis: per finger, closed below s, open above s + h, else unchanged."""
+    s = np.asarray(thresholds.finger_m)
+    r = np.asarray(distance_m, dtype=float)
+    return np.where(
+        r < s, True, np.where(r > s + thresholds.finger_hysteresis_m, False, was_closed)
+    )
+
+
+def thumb_up(euler_rad: np.ndarray, was_up: bool, thresholds: TriggerThresholds) -> bool:
+    """eq. 4 with hysteresis: up when every angle is at or above its threshold; once up, down
+    only when an angle falls below its threshold less the hysteresis."""
+    w = np.asarray(euler_rad, dtype=float)
+    s = np.asarray(thresholds.thumb_rad)
+    if was_up:
+        return bool(np.all(w >= s - thresholds.thumb_hysteresis_rad))
+    return bool(np.all(w >= s))
+
+
+def calibrate(
+    open_distances_m: np.ndarray,
+    fist_distances_m: np.ndarray,
+    thumb_in_rad: np.ndarray,
+    thumb_up_rad: np.ndarray,
+) -> TriggerThresholds:
+    """One user's thresholds from a cued recording (module docstring): ``open_distances_m``
+    and ``fist_distances_m`` are (samples, 4) finger distances with the hand open and in a
+    fist; ``thumb_in_rad`` and ``thumb_up_rad`` (samples, 3) the thumb's angles folded in and
+    in a thumbs-up. Non-finite samples (dropouts) are left out; a finger whose fist does not
+    bring it closer than its open hand fails, naming it."""
+    open_m = _median("open hand", open_distances_m, 4)
+    fist_m = _median("fist", fist_distances_m, 4)
+    gap = open_m - fist_m
+    bad = [FINGERS[i] for i in np.flatnonzero(gap <= 0.005)]
+    if bad:
+        raise ValueError(f"the fist does not close {bad} by 5 mm or more: recalibrate")
+    thumb_in = _median("thumb in", thumb_in_rad, 3)
+    up = _median("thumbs-up", thumb_up_rad, 3)
+    axis = int(np.argmax(up - thumb_in))
+    span = float(up[axis] - thumb_in[axis])
+    if span <= 0.1:
+        raise ValueError("the thumbs-up differs from the thumb folded in by < 0.1 rad: recalibrate")
+    thumb = [-math.pi] * 3
+    thumb[axis] = float(thumb_in[axis] + 0.5 * span)
+    return TriggerThresholds(
+        finger_m=tuple(float(v) for v in fist_m + 0.5 * gap),  # type: ignore[arg-type]
+        finger_hysteresis_m=float(0.25 * gap.min()),
+        thumb_rad=tuple(thumb),  # type: ignore[arg-type]
+        thumb_hysteresis_rad=0.25 * span,
+    )
+
+
+def _median(what: str, samples: np.ndarray, width: int) -> np.ndarray:
+    x = np.asarray(samples, dtype=float).reshape(-1, width)
+    x = x[np.all(np.isfinite(x), axis=1)]
+    if len(x) < 5:
+        raise ValueError(f"calibration needs at least 5 valid samples of the {what}, got {len(x)}")
+    return np.median(x, axis=0)
