@@ -104,8 +104,8 @@ def test_a_can_that_falls_to_the_floor_is_dropped():
 def test_robots_touching_is_a_collision():
     env = _env()
     data = env.data
-    data.joint("a1/x").qpos = -0.3
-    data.joint("aliengo/x").qpos = 0.3  # trunk ends overlap by ~0.15 m
+    data.joint("a1/x").qpos = -0.1
+    data.joint("aliengo/x").qpos = 0.3  # the trunks overlap by 5 cm
     data.joint("a1/y").qpos = 0.6
     data.joint("aliengo/y").qpos = 0.6
     mujoco.mj_forward(env.model, data)

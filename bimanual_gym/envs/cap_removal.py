@@ -8,7 +8,7 @@ Aliengo's robotic arm to proceed in removing the cap of the spray can."
 
 Our reading, where 002 is silent:
 
-* The flat surface: a 30 x 30 cm stand, its top 0.2 m above the floor, at the world origin; the
+* The flat surface: a 20 x 20 cm stand, its top 0.28 m above the floor, at the world origin; the
   A1 starts 1.5 m behind it facing it (+x), the Aliengo 1.5 m beyond it facing back (-x), each
   start pose drawn within ±5 cm and ±0.05 rad, the can within ±2 cm on the stand.
 * The can: a 5 cm x 11 cm cylinder of 150 g (a small spray can; the Pincher lifts 250 g at
@@ -45,8 +45,8 @@ from bimanual_gym.envs.task_outcome import StepOutcome, outcome_terms
 from bimanual_gym.interface.mocap_gloves import HandState, Mode
 from bimanual_gym.robots.legged_control import LeggedManipulators
 
-STAND_HALF_M = 0.15  # our choice: a 30 x 30 cm stand
-STAND_TOP_Z_M = 0.2  # our choice
+STAND_HALF_M = 0.1  # our choice: a 20 x 20 cm stand
+STAND_TOP_Z_M = 0.28  # our choice: the can within the Pincher's reach from beside the stand
 CAN_RADIUS_M = 0.025
 CAN_HALF_HEIGHT_M = 0.055
 CAN_MASS_KG = 0.15
@@ -136,6 +136,9 @@ class CapRemoval:
 
     # -- scene --------------------------------------------------------------------------------
     def build(self, spec: mujoco.MjSpec) -> None:
+        # Held things must not creep out of a grip over a minute: frictional constraints ten
+        # times stiffer than the normal ones (MuJoCo's impratio, for elliptic cones).
+        spec.option.impratio = 10.0
         world = spec.worldbody
         world.add_camera(name="overview", pos=[0.0, -3.2, 2.2], xyaxes=[1, 0, 0, 0, 0.55, 0.83])
         world.add_geom(

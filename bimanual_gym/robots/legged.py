@@ -197,13 +197,14 @@ PINCHER = ArmKinematics(
     shoulder_m=0.07,
     links_m=((0.0, 0.0, 0.105), (0.105, 0.0, 0.0)),
     tool_m=0.1,
+    # AX-12A's compliance slope: the full torque ~9° from the goal (8-9 N m/rad).
     kp=(8.0, 8.0, 8.0, 6.0),
     kv=(0.4, 0.4, 0.3, 0.2),
     finger_travel_m=0.035,
     finger_force_n=8.0,
     finger_length_m=0.05,
     link_radius_m=0.018,
-    posture=(0.0, 0.0, 0.6, 0.4),
+    posture=(0.0, -0.2, 0.8, -0.4),  # the tool pitched 0.2 rad down, ahead of the trunk
 )
 
 _XM540_TORQUE_NM, _XM540_SPEED = 10.6, 30.0 * RPM_TO_RAD_S  # Robotis XM540-W270, 12 V
@@ -254,8 +255,9 @@ VIPERX_300 = ArmKinematics(
     shoulder_m=0.127,
     links_m=((0.05955, 0.0, 0.3), (0.3, 0.0, 0.0)),
     tool_m=0.15,
-    kp=(60.0, 80.0, 60.0, 30.0, 10.0),
-    kv=(5.0, 6.0, 4.0, 1.5, 0.5),
+    # The XM servos' position loops are stiff (the arm sags about 1 cm fully stretched).
+    kp=(300.0, 400.0, 300.0, 120.0, 40.0),
+    kv=(15.0, 15.0, 9.0, 2.5, 0.5),
     finger_travel_m=0.037,
     finger_force_n=15.0,
     finger_length_m=0.06,
@@ -321,9 +323,10 @@ def add_legged_manipulator(spec: mujoco.MjSpec, robot: LeggedManipulator) -> Non
     thigh = quad.leg_m[0]  # the stance: knees bent so the feet are under the hips
     # Standing stance: feet under the hips, 2 cm above the floor (the legs never touch it).
     drop = quad.standing_height_m - 0.035
-    forward = math.sqrt(max(thigh**2 - (drop / 2) ** 2, 0.0))  # the knee ahead of the hip
+    # Unitree's knees point backwards: each knee behind its hip, the foot under the hip.
+    back = math.sqrt(max(thigh**2 - (drop / 2) ** 2, 0.0))
     for i, (fx, fy) in enumerate(((hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy))):
-        knee = [fx + forward, fy, -drop / 2]
+        knee = [fx - back, fy, -drop / 2]
         for part, start, end, radius in (
             ("thigh", [fx, fy, 0.0], knee, 0.022),
             ("calf", knee, [fx, fy, -drop], 0.015),
@@ -452,10 +455,12 @@ def _add_gripper(spec: mujoco.MjSpec, wrist: mujoco.MjsBody, robot: LeggedManipu
         finger.add_geom(
             name=f"{a}/pad_{side}",
             type=_BOX,
-            size=[kin.finger_length_m / 2, 0.004, 0.012],
+            size=[kin.finger_length_m / 2, 0.004, 0.018],
             pos=[kin.finger_length_m / 2, sign * 0.004, 0.0],
             mass=0.02,
-            friction=[1.2, 0.02, 0.001],
+            # Rubber pads: torsional friction over a ~3 cm patch, so a held cylinder does not
+            # pivot about the line between the two pads (ours).
+            friction=[1.2, 0.03, 0.001],
             condim=4,
             rgba=[0.85, 0.85, 0.85, 1.0],
         )

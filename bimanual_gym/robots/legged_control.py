@@ -13,12 +13,16 @@ locomotion controllers, end-effector poses for the arms' controllers. Ours:
 * **Arm** (:class:`~bimanual_gym.control.references.OffsetReference`, 002 eq. 1): at every new
   anchor (and every engagement) the controller takes x_sd^0, the end effector's position in the
   trunk's frame and the tool's pitch (and roll, for the ViperX's wrist rotate); the target is
-  x_sd^0 + offset. The arm's yaw is not a free coordinate of a 4- or 5-DoF arm (the waist turns
+  x_sd^0 + offset (x_sd^0 from the commanded posture, not the sagging measured one). The
+  arm's yaw is not a free coordinate of a 4- or 5-DoF arm (the waist turns
   to reach the position: 002 Fig. 9, "the right hand is moved in the y-axis to send a yaw
-  position to the robot arm"), so the offset's yaw is not used. Each operator step a damped
-  least-squares step on the task [position; pitch; (roll)] moves the servos' joint targets,
+  position to the robot arm"), so the offset's yaw is not used. Each operator step damped
+  least-squares steps on the task [position; pitch; (roll)] of the joint targets' own
+  kinematics (inverse kinematics of the commanded posture) move the servos' joint targets,
   within the servos' speed limits and the joint ranges; the servos (position control at
-  1 kHz, torque within the stall torque) track them. Released: the targets hold.
+  1 kHz, torque within the stall torque) track them, sagging under load as a position-
+  controlled Dynamixel does (the operator closes that loop by sight, as in 002). Released:
+  the targets hold.
 * **Gripper**: ``gripper_closed`` drives both fingers to closed (squeezing with the fingers'
   force limit) or open; None keeps the last command.
 """
@@ -48,6 +52,7 @@ from bimanual_gym.robots.legged import (
 from bimanual_gym.robots.parts import ArmHandles, RobotPart, arm_handles
 
 OFFSET_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+IK_ITERATIONS = 2  # damped least-squares steps per operator step (ours)
 
 
 @dataclass(frozen=True)
@@ -55,7 +60,7 @@ class LeggedServoConfig:
     """The arms' task-space step: the fraction of the remaining error closed per operator step
     (``gain``, 1/step) and the damping λ of the least-squares solve (ours)."""
 
-    gain: float = 0.3
+    gain: float = 0.7
     damping: float = 0.02
 
     def __post_init__(self) -> None:
@@ -123,7 +128,6 @@ class LeggedServos:
         self._finger_open: dict[str, float] = {}
         self._range: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._vmax: dict[str, np.ndarray] = {}
-        self._lead: dict[str, np.ndarray] = {}
         self._trunk: dict[str, int] = {}  # arm → its trunk body
         self._pitch: dict[str, np.ndarray] = {}  # task rows of pitch and roll, per arm
         self._roll: dict[str, np.ndarray | None] = {}
@@ -148,7 +152,6 @@ class LeggedServos:
             jids = [model.joint(j).id for j in arm.joints]
             self._range[arm.name] = (model.jnt_range[jids, 0], model.jnt_range[jids, 1])
             self._vmax[arm.name] = kin.speed_limits
-            self._lead[arm.name] = np.array([j.torque_nm for j in kin.joints]) / np.array(kin.kp)
             self._trunk[arm.name] = model.body(robot.trunk_body).id
             pitch = np.array([float(j.axis == (0.0, 1.0, 0.0)) for j in kin.joints])
             self._pitch[arm.name] = pitch
@@ -169,6 +172,7 @@ class LeggedServos:
                 model.actuator_biasprm[a, 2] = -kv
             self._limits[base.name] = np.array(robot.quadruped.max_velocity)
         self._jac = np.zeros((6, model.nv))
+        self._scratch = mujoco.MjData(model)
         self._arm_law = Dispatch({OffsetReference: self._arm})
         self._base_law = Dispatch({BodyVelocityReference: self._base})
         self.reset(None)
@@ -254,37 +258,55 @@ class LeggedServos:
         if offset.shape != (6,) or not np.all(np.isfinite(offset)):
             raise ValueError(f"{key}: an offset is 6 finite numbers, got {ref.offset!r}")
         if not self._engaged[key] or ref.anchor != self._anchor[key]:
-            self.anchor_task[key] = self.task_state(data, key)  # x_sd^0 (002 eq. 1)
+            # x_sd^0 (002 eq. 1): the commanded pose, so a re-anchored reference continues
+            # from where the arm is told to be (the measured pose sags under load).
+            self.anchor_task[key] = self.commanded_task(data, key)
             self._anchor[key], self._engaged[key] = ref.anchor, True
         target = self.anchor_task[key] + offset
         self.task_target[key] = target
         self._step_towards(key, target, data)
 
+    def _targets_kinematics(self, arm: str, data: mujoco.MjData) -> mujoco.MjData:
+        """A scratch copy of the scene with ``arm``'s joints at their targets (the commanded
+        posture), kinematics and Jacobians up to date."""
+        scratch = self._scratch
+        scratch.qpos[:] = data.qpos
+        scratch.qpos[self.arms[arm].qpos_ids] = self.joint_targets[arm]
+        mujoco.mj_kinematics(self._model, scratch)
+        mujoco.mj_comPos(self._model, scratch)
+        return scratch
+
+    def commanded_task(self, data: mujoco.MjData, arm: str) -> np.ndarray:
+        """The task coordinates of the arm's joint targets (where the servos are told to go)."""
+        return self.task_state(self._targets_kinematics(arm, data), arm)
+
     def _step_towards(self, arm: str, target: np.ndarray, data: mujoco.MjData) -> None:
-        """One damped least-squares step of the joint targets towards the task target."""
+        """Move the joint targets towards the task target: damped least-squares steps on the
+        targets' own kinematics (inverse kinematics of the commanded posture, so the servos'
+        lag and sag under load do not enter the loop), within the servos' speed limits per
+        operator step and the joint ranges."""
         ids = self.arms[arm]
-        now = self.task_state(data, arm)
-        trunk = self._trunk[arm]
-        R = data.xmat[trunk].reshape(3, 3)
-        mujoco.mj_jacSite(self._model, data, self._jac[:3], None, ids.site_id)
-        rows = [R.T @ self._jac[:3, ids.dof_ids], self._pitch[arm][None, :]]
-        error = [target[:3] - now[:3], [target[4] - now[4]]]
-        if self._roll[arm] is not None:
-            rows.append(self._roll[arm][None, :])
-            error.append([target[3] - now[3]])
-        J = np.vstack(rows)
-        e = self.config.gain * np.concatenate(error)
-        lam = self.config.damping
-        dq = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(J.shape[0]), e)
-        step = self._vmax[arm] * self.period_s
-        dq = dq / max(1.0, float(np.max(np.abs(dq) / step)))
         lo, hi = self._range[arm]
-        # The targets integrate the steps (the servos' steady-state error under load is taken
-        # up), but lead the joints by no more than the servo's torque limit needs: a target
-        # the arm cannot reach (an obstacle, the torque limit) does not wind up.
-        q = data.qpos[ids.qpos_ids]
-        lead = np.clip(self.joint_targets[arm] - q + dq, -self._lead[arm], self._lead[arm])
-        self.joint_targets[arm] = np.clip(q + lead, lo, hi)
+        budget = self._vmax[arm] * self.period_s
+        for _ in range(IK_ITERATIONS):
+            scratch = self._targets_kinematics(arm, data)
+            now = self.task_state(scratch, arm)
+            R = scratch.xmat[self._trunk[arm]].reshape(3, 3)
+            mujoco.mj_jacSite(self._model, scratch, self._jac[:3], None, ids.site_id)
+            rows = [R.T @ self._jac[:3, ids.dof_ids], self._pitch[arm][None, :]]
+            error = [target[:3] - now[:3], [target[4] - now[4]]]
+            if self._roll[arm] is not None:
+                rows.append(self._roll[arm][None, :])
+                error.append([target[3] - now[3]])
+            J = np.vstack(rows)
+            e = self.config.gain * np.concatenate(error)
+            lam = self.config.damping
+            dq = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(J.shape[0]), e)
+            dq = dq / max(1.0, float(np.max(np.abs(dq) / budget)))
+            budget = budget - np.abs(dq)
+            self.joint_targets[arm] = np.clip(self.joint_targets[arm] + dq, lo, hi)
+            if not np.all(budget > 1e-9):
+                break
 
     # -- recording -------------------------------------------------------------------------
     def reference_names(self, key: str) -> tuple[str, ...]:
