@@ -284,10 +284,12 @@ class CapRemoval:
         return all(sd[self._sensor[f"{prop}_{arm}_{pad}"]] > 0 for pad in ("left", "right"))
 
     def weld_force_n(self, data: mujoco.MjData) -> float:
-        """The force the cap's weld carries now [N] (0 once broken)."""
-        rows = np.flatnonzero(
-            (data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (data.efc_id == self._weld)
-        )
+        """The force the cap's weld carries now [N] (0 once broken). Equality rows come first
+        in MuJoCo's constraint arrays (``data.ne`` of them)."""
+        ne = data.ne
+        if not ne:
+            return 0.0
+        rows = np.flatnonzero(data.efc_id[:ne] == self._weld)
         return float(np.linalg.norm(data.efc_force[rows[:3]])) if rows.size else 0.0
 
     def evaluate(

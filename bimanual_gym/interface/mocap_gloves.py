@@ -265,7 +265,7 @@ class HandLaw:
         yaw_rad: float,
     ) -> tuple[HandState, bool]:
         """One valid-looking sample → the hand's state and whether it was a spike."""
-        jump = self._last_raw is not None and float(np.linalg.norm(pos_m - self._last_raw)) > (
+        jump = self._last_raw is not None and math.dist(pos_m, self._last_raw) > (
             self.config.max_hand_speed_m_s * self.config.sample_period_s
         )
         self._last_raw = pos_m.copy()
@@ -371,8 +371,10 @@ class MocapGloves:
         if a.shape != (self.layout.size,):
             raise ValueError(f"action must have shape ({self.layout.size},), got {a.shape}")
         faults: list[str] = []
+        finite = np.isfinite(a).tolist()
         spine = a[self._spine]
-        norm = float(np.linalg.norm(spine)) if np.all(np.isfinite(spine)) else 0.0
+        j = self._spine.start
+        norm = math.sqrt(float(spine @ spine)) if all(finite[j : j + 4]) else 0.0
         if norm > 0.5:
             self._spine_quat = spine / norm
             self._yaw = spine_yaw(self._spine_quat)
@@ -381,23 +383,19 @@ class MocapGloves:
         states = {}
         for hand in HANDS:
             i = self._hand_slices[hand]
-            pos, q, dist, thumb = (
-                a[i : i + 3],
-                a[i + 3 : i + 7],
-                a[i + 7 : i + 11],
-                a[i + 11 : i + 14],
+            q = a[i + 3 : i + 7]
+            q_norm = math.sqrt(float(q @ q)) if all(finite[i + 3 : i + 7]) else 0.0
+            dist = a[i + 7 : i + 11]
+            fingers_ok = all(finite[i + 7 : i + 11]) and (
+                0.0 <= float(dist.min()) and float(dist.max()) <= MAX_FINGER_DISTANCE_M
             )
             bad = [
                 name
                 for name, ok in (
-                    ("hand_pos", np.all(np.isfinite(pos))),
-                    ("hand_quat", np.all(np.isfinite(q)) and np.linalg.norm(q) > 0.5),
-                    (
-                        "finger_distance",
-                        np.all(np.isfinite(dist))
-                        and np.all((dist >= 0.0) & (dist <= MAX_FINGER_DISTANCE_M)),
-                    ),
-                    ("thumb_euler", np.all(np.isfinite(thumb))),
+                    ("hand_pos", all(finite[i : i + 3])),
+                    ("hand_quat", q_norm > 0.5),
+                    ("finger_distance", fingers_ok),
+                    ("thumb_euler", all(finite[i + 11 : i + 14])),
                 )
                 if not ok
             ]
@@ -406,7 +404,7 @@ class MocapGloves:
                 faults += [f"{hand}/{name}" for name in bad]
                 states[hand] = law.lost()
                 continue
-            state, spike = law.update(pos, q / np.linalg.norm(q), dist, thumb, self._yaw)
+            state, spike = law.update(a[i : i + 3], q / q_norm, dist, a[i + 11 : i + 14], self._yaw)
             if spike:
                 faults.append(f"{hand}/hand_pos")
             states[hand] = state

@@ -56,21 +56,26 @@ def fingers_closed(
     distance_m: np.ndarray, was_closed: np.ndarray, thresholds: TriggerThresholds
 ) -> np.ndarray:
     """eq. 3 with hysteresis: per finger, closed below s, open above s + h, else unchanged."""
-    s = np.asarray(thresholds.finger_m)
-    r = np.asarray(distance_m, dtype=float)
-    return np.where(
-        r < s, True, np.where(r > s + thresholds.finger_hysteresis_m, False, was_closed)
+    h = thresholds.finger_hysteresis_m
+    return np.array(
+        [
+            r < s or (r <= s + h and bool(c))
+            for r, s, c in zip(
+                np.asarray(distance_m, dtype=float).tolist(),
+                thresholds.finger_m,
+                np.asarray(was_closed).tolist(),
+                strict=True,
+            )
+        ]
     )
 
 
 def thumb_up(euler_rad: np.ndarray, was_up: bool, thresholds: TriggerThresholds) -> bool:
     """eq. 4 with hysteresis: up when every angle is at or above its threshold; once up, down
     only when an angle falls below its threshold less the hysteresis."""
-    w = np.asarray(euler_rad, dtype=float)
-    s = np.asarray(thresholds.thumb_rad)
-    if was_up:
-        return bool(np.all(w >= s - thresholds.thumb_hysteresis_rad))
-    return bool(np.all(w >= s))
+    margin = thresholds.thumb_hysteresis_rad if was_up else 0.0
+    w = np.asarray(euler_rad, dtype=float).tolist()
+    return all(wi >= si - margin for wi, si in zip(w, thresholds.thumb_rad, strict=True))
 
 
 def calibrate(
