@@ -179,3 +179,36 @@ def test_lerobot_export_reads_back(tmp_path):
     assert ds.fps == 60 and len(ds) == 12
     assert list(ds.meta.tasks.index) == [lx.TASK_DESCRIPTIONS["CapRemoval"]]
     assert "a1/x" in ds.features["observation.qpos"]["names"]
+
+
+def test_a_csv_of_the_suits_channels_drives_the_env_through_collect(tmp_path):
+    """Real input (002's suit recorded as a CSV of the action's channels) through the command
+    line, recorded, and replayed bit for bit; a dropout in the file releases the hand."""
+    from bimanual_gym.cli import main
+    from bimanual_gym.demos.recording import episode_paths, load_episode
+    from bimanual_gym.inputs.recording import ChannelRecording, write_channels
+
+    env = _env()
+    rows = []
+    for k in range(40):
+        rows.append(_glove_action(env, left=(True, False, True), dx=0.002 * k))
+    values = np.array(rows)
+    # Tracking lost from sample 20 on: the recording holds each channel's newest sample for
+    # 0.25 s (RecordingSource's max_age_s), then passes NaN: a dropout.
+    values[20:, env.interface.layout.slice("left/hand_pos")] = np.nan
+    t = np.arange(len(rows)) * env.dt
+    path = write_channels(tmp_path / "suit.csv", ChannelRecording(t, values, env.action_names))
+    out = tmp_path / "session"
+    command = ["collect", "--env", ENV_ID, "--source", f"csv:{path}", "--out", str(out)]
+    assert main([*command, "--episodes", "1"]) == 0
+    episode = load_episode(episode_paths(out)[0])
+    assert episode.steps == 40
+    lost = episode["sensor_faults"].any(axis=1)
+    held = round(0.25 / env.dt)
+    assert not lost[: 20 + held].any() and lost[20 + held + 1 :].all()
+    mode = list(env.observation_names).index("operator/left/mode")
+    observed = episode["observation"][1:, mode]
+    assert (observed[:20] == 1.0).all() and (observed[lost] == 0.0).all()  # released
+    recorded, replayed = replay(out, 0)
+    for key in ("qpos", "qvel", "observation"):
+        np.testing.assert_array_equal(recorded[key], replayed[key])

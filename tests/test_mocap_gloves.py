@@ -211,7 +211,8 @@ def test_lost_tracking_releases_the_trigger_and_the_robot_stops(group):
     )
     action[gloves.layout.slice(f"left/{group}")] = np.nan
     states, faults = gloves.decode(action)
-    assert f"left/{group}" in faults and not states["left"].engaged
+    group_channels = gloves.action_names[gloves.layout.slice(f"left/{group}")]
+    assert faults == group_channels and not states["left"].engaged
     refs = gloves.default_autonomy()(states, {})
     assert np.all(refs["a1"].velocity == 0.0)
     np.testing.assert_array_equal(states["left"].hand_pos, suit.pos["left"])  # held
@@ -225,7 +226,8 @@ def test_a_teleporting_hand_is_a_spike_then_a_new_origin():
     suit = _engaged_suit()
     suit.pos["left"] = suit.pos["left"] + [0.5, 0.0, 0.0]  # 30 m/s at 60 Hz
     states, faults, refs = suit.step()
-    assert faults == ("left/hand_pos",) and not states["left"].engaged
+    assert faults == ("left/hand_pos/x", "left/hand_pos/y", "left/hand_pos/z")
+    assert not states["left"].engaged
     assert np.all(refs["a1"].velocity == 0.0)
     states, faults, refs = suit.step()  # it stays there: tracked again, from a new origin
     assert faults == () and states["left"].engaged
@@ -238,7 +240,7 @@ def test_a_lost_spine_holds_its_last_yaw():
     suit.step()
     suit.spine = np.full(4, np.nan)
     _, faults, _ = suit.step()
-    assert faults == ("spine/quat",)
+    assert faults == tuple(f"spine/quat/{a}" for a in "wxyz")
     assert suit.gloves._yaw == pytest.approx(0.5)
 
 

@@ -30,7 +30,8 @@ the Aliengo system, 002 §II-A):
 **Bad input** (per hand; README "Bad input"): a non-finite value or a quaternion far from unit
 in a hand's channels, a finger distance outside [0, 0.25] m, or a hand position that jumps
 faster than ``max_hand_speed_m_s`` from the last sample (a teleporting hand) is a lost sample:
-the hand's channels are reported in the faults, its last valid pose is held, **its triggers are
+the hand's lost channels are reported in the faults (``info["sensor_faults"]``: the channels
+of each group that was lost), its last valid pose is held, **its triggers are
 released** (the robot stops: no dropout leaves a trigger engaged), and the origin is re-taken
 at the next valid sample, so the reference does not jump. A lost spine holds its last valid yaw.
 """
@@ -350,6 +351,10 @@ class MocapGloves:
         self.laws = {h: HandLaw(h, self.config.thresholds[h], self.config) for h in HANDS}
         self._hand_slices = {h: self.layout.slice(f"{h}/hand_pos").start for h in HANDS}
         self._spine = self.layout.slice("spine/quat")
+        # A lost group is reported as its channels (info["sensor_faults"] names channels).
+        self._channels_of = {
+            g.name: self.action_names[self.layout.slice(g.name)] for g in self.layout.groups
+        }
         self.reset()
 
     def reset(self, home_hand_poses: Mapping[str, Any] | None = None) -> None:
@@ -379,7 +384,7 @@ class MocapGloves:
             self._spine_quat = spine / norm
             self._yaw = spine_yaw(self._spine_quat)
         else:
-            faults.append("spine/quat")
+            faults += self._channels_of["spine/quat"]
         states = {}
         for hand in HANDS:
             i = self._hand_slices[hand]
@@ -401,12 +406,12 @@ class MocapGloves:
             ]
             law = self.laws[hand]
             if bad:
-                faults += [f"{hand}/{name}" for name in bad]
+                faults += [c for name in bad for c in self._channels_of[f"{hand}/{name}"]]
                 states[hand] = law.lost()
                 continue
             state, spike = law.update(a[i : i + 3], q / q_norm, dist, a[i + 11 : i + 14], self._yaw)
             if spike:
-                faults.append(f"{hand}/hand_pos")
+                faults += self._channels_of[f"{hand}/hand_pos"]
             states[hand] = state
         return states, tuple(faults)
 
