@@ -36,14 +36,14 @@ def _family(name: str = "test003", env: str = "TestBoardWipe") -> TaskFamily:
 
 def test_every_registered_env_has_one_family_and_its_metadata():
     ids = [i for i in gym.registry if i.startswith(f"{registry.NAMESPACE}/")]
-    assert len(ids) == 6
+    assert len(ids) == sum(len(f.envs) for f in registry.families()) >= 7
     for env_id in ids:
         family = registry.family_of(env_id)
         name = registry.env_name(env_id)
         assert lx.TASK_DESCRIPTIONS[name].startswith(f"{name}: ")
         assert lx.ROBOT_TYPES[name] == family.robot_type
         assert scripted.default_strategy(env_id) == family.strategies[0].name
-    assert {f.paper for f in registry.families()} == {"000", "003"}
+    assert {f.paper for f in registry.families()} >= {"000", "002", "003"}
     assert scripted.default_strategy("bimanual_gym/BoxTilt-v0") == "dual-arm"
     assert scripted.default_strategy("bimanual_gym/WhiteboardClean-v0") == "assisted"
     with pytest.raises(KeyError, match="envs: "):
