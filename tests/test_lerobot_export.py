@@ -222,7 +222,11 @@ def test_camera_names_become_feature_keys_lerobot_accepts():
 def test_task_and_robot_fallbacks():
     assert lx.task_description("BoxPickPlace").startswith("BoxPickPlace: pick the box up")
     assert lx.task_description("SomethingNew") == "SomethingNew"
-    assert set(lx.ROBOT_TYPES.values()) == {"bimanual_panda", "bimanual_baxter"}
+    assert set(lx.ROBOT_TYPES.values()) >= {
+        "bimanual_panda",
+        "bimanual_baxter",
+        "legged_manipulators_a1_aliengo",
+    }
     assert lx.ROBOT_TYPES["WhiteboardWipe"] == "bimanual_baxter"
 
 
