@@ -17,7 +17,7 @@ trunk — with the direction error of :class:`VisionParams` at the operator's vi
 plus 2 % of the offset (``RelativeVision``: judging a gap between two things side by side is
 a relative judgement, far better than either absolute distance; our choice, the depth
 fraction of :class:`VisionParams` applied to the gap), and each trunk's heading with a 1.5°
-error per fixation (ours). Two goals are set, once, from where a thing is at that moment (read
+error per fixation (ours). Three goals are set, once, from where a thing is at that moment (read
 from the observation: an oracle of that instant, as "lift it 12 cm from here" is): the lift's
 and the pull's (12 cm above the gripper) and the sideways walk's (0.6 m beside the trunk); the
 operator then steers to them through the tracked gaps.
