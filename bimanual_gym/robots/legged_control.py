@@ -57,8 +57,9 @@ IK_ITERATIONS = 2  # damped least-squares steps per operator step (ours)
 
 @dataclass(frozen=True)
 class LeggedServoConfig:
-    """The arms' task-space step: the fraction of the remaining error closed per operator step
-    (``gain``, 1/step) and the damping λ of the least-squares solve (ours)."""
+    """The arms' inverse kinematics: the fraction of the remaining task error each
+    least-squares iteration on the commanded posture closes (``gain``; ``IK_ITERATIONS`` per
+    operator step, within the servos' speed limits) and the solve's damping λ (ours)."""
 
     gain: float = 0.7
     damping: float = 0.02
@@ -100,10 +101,6 @@ class LeggedManipulators:
         self, model: mujoco.MjModel, config: LeggedServoConfig | None, period_s: float
     ) -> LeggedServos:
         return LeggedServos(model, self.robots, config, period_s)
-
-
-def _yaw_of(mat: np.ndarray) -> float:
-    return math.atan2(mat[3], mat[0])
 
 
 class LeggedServos:
