@@ -7,8 +7,6 @@ LSL fixture points LSLAPICFG at a loopback-only configuration before liblsl is f
 
 from __future__ import annotations
 
-import importlib
-import os
 import sys
 import time
 import uuid
@@ -46,7 +44,6 @@ from bimanual_gym.inputs import (
     read_channels,
     spacemouse_mapping,
     write_channels,
-    write_loopback_config,
 )
 from bimanual_gym.inputs import docs as input_docs
 from bimanual_gym.interface.emg import EmgFrontEnd, synthesize_raw_emg
@@ -537,29 +534,6 @@ def test_spacemouse_reader_errors_and_state(monkeypatch):
 
 
 # -- Lab Streaming Layer on the loopback --------------------------------------------------------
-@pytest.fixture(scope="module")
-def pylsl(tmp_path_factory):
-    """pylsl with liblsl configured for the loopback only (before liblsl's first use)."""
-    if "pylsl" in sys.modules and sys.modules["pylsl"] is not None:
-        pytest.skip("pylsl was imported before the loopback configuration could be set")
-    config = write_loopback_config(
-        tmp_path_factory.mktemp("lsl") / "lsl_api.cfg",
-        session_id=f"bimanual_gym_test_{os.getpid()}",
-        log_level=-3,  # the inlets' "transmission broke off" notices when outlets close
-    )
-    previous = os.environ.get("LSLAPICFG")
-    os.environ["LSLAPICFG"] = str(config)
-    try:
-        module = importlib.import_module("pylsl")
-    except ImportError:
-        pytest.skip("pylsl is not installed (extra 'lsl')")
-    yield module
-    if previous is None:
-        os.environ.pop("LSLAPICFG", None)
-    else:
-        os.environ["LSLAPICFG"] = previous
-
-
 def _outlets(pylsl, streams):
     outlets = {}
     for s in streams:

@@ -3,17 +3,13 @@ loopback; a glove stream that stops releases its hand."""
 
 from __future__ import annotations
 
-import importlib
-import os
-import sys
 import uuid
 
 import gymnasium as gym
 import numpy as np
-import pytest
 
 import bimanual_gym  # noqa: F401
-from bimanual_gym.inputs import LslSource, drive, write_loopback_config
+from bimanual_gym.inputs import LslSource, drive
 from bimanual_gym.inputs.mocap import mocap_streams
 
 ENV_ID = "bimanual_gym/CapRemoval-v0"
@@ -24,32 +20,6 @@ def test_the_streams_feed_every_action_channel_once():
     channels = [c for s in mocap_streams() for c in s.channels]
     assert sorted(channels) == sorted(env.action_names)
     assert [s.name for s in mocap_streams("x/")] == ["x/left/glove", "x/right/glove", "x/spine"]
-
-
-@pytest.fixture(scope="module")
-def pylsl(tmp_path_factory):
-    """pylsl on the loopback only (as tests/test_inputs.py sets it up)."""
-    if sys.modules.get("pylsl") is not None:
-        if not os.environ.get("LSLAPICFG"):
-            pytest.skip("pylsl was imported before the loopback configuration could be set")
-        yield sys.modules["pylsl"]
-        return
-    config = write_loopback_config(
-        tmp_path_factory.mktemp("lsl") / "lsl_api.cfg",
-        session_id=f"bimanual_gym_mocap_{os.getpid()}",
-        log_level=-3,
-    )
-    previous = os.environ.get("LSLAPICFG")
-    os.environ["LSLAPICFG"] = str(config)
-    try:
-        module = importlib.import_module("pylsl")
-    except ImportError:
-        pytest.skip("pylsl is not installed (extra 'lsl')")
-    yield module
-    if previous is None:
-        os.environ.pop("LSLAPICFG", None)
-    else:
-        os.environ["LSLAPICFG"] = previous
 
 
 class _PushThenRead:
