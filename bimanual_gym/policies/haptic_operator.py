@@ -85,6 +85,7 @@ from bimanual_gym.interface.haptic.channels import (
     FALCON_WORKSPACE_M,
     OMNI_JOINT_RANGES_RAD,
 )
+from bimanual_gym.policies.noise import CorrelatedNoise
 from bimanual_gym.policies.perception import Vision, VisionParams, VisualTracker, scene_truth
 from bimanual_gym.robots.ik import solve_ik
 from bimanual_gym.trajectory import min_jerk
@@ -207,18 +208,6 @@ def sample_haptic_population(
             )
         )
     return subjects
-
-
-class _Noise:
-    """Zero-mean Gaussian noise correlated over ``tau`` (an AR(1) process), unit std."""
-
-    def __init__(self, rng: np.random.Generator, dim: int, tau_s: float, dt: float) -> None:
-        self.rng, self.a = rng, math.exp(-dt / max(tau_s, 1e-9))
-        self.x = rng.normal(size=dim)
-
-    def __call__(self) -> np.ndarray:
-        self.x = self.a * self.x + math.sqrt(1.0 - self.a**2) * self.rng.normal(size=self.x.size)
-        return self.x
 
 
 class GuiViews:
@@ -384,7 +373,7 @@ class _FalconHand:
         self.axis = 0  # the handle axis the current orientation movement means to move along
         self.wait_until = 0.0
         self.clutch: list | None = None
-        self.tremor = _Noise(op.rng, 3, 0.1, op.dt)
+        self.tremor = CorrelatedNoise(op.rng, 3, 0.1, op.dt)
         self.finished = False
         self.counts = {"position": 0, "orientation": 0, "clutch": 0, "switch": 0}
 
@@ -545,8 +534,8 @@ class _OmniHand:
         self.q = np.array(env.data.qpos[ids.qpos_ids])  # Baxter right-arm joints intended
         self.scratch.qpos[:] = env.data.qpos
         self.deadman = 0.0
-        self.noise = _Noise(op.rng, 6, self.p.noise_correlation_s, op.dt)
-        self.gimbal = _Noise(op.rng, 3, self.p.gimbal_noise_correlation_s, op.dt)
+        self.noise = CorrelatedNoise(op.rng, 6, self.p.noise_correlation_s, op.dt)
+        self.gimbal = CorrelatedNoise(op.rng, 3, self.p.gimbal_noise_correlation_s, op.dt)
         # The board frame as the operator sees it (it hardly moves in T2).
         self.depth = -0.01  # commanded eraser face position below the board surface [m]
         self.plan: list[tuple[np.ndarray, float]] = []  # (board-frame xy target, speed)

@@ -48,6 +48,7 @@ from bimanual_gym.interface.mocap_gloves import (
     THUMB_UP_RAD,
     spine_facing,
 )
+from bimanual_gym.policies.noise import CorrelatedNoise
 from bimanual_gym.policies.perception import Vision, VisionParams, VisualTracker
 
 # Where the operator stands: beside the scene, 2.5 m from its centre (ours; 002: "in line of
@@ -100,18 +101,6 @@ class RelativeVision:
         return offset + std * self._rng.standard_normal(offset.shape)
 
 
-class _Noise:
-    """Unit-std Gaussian noise correlated over ``tau_s`` (AR(1))."""
-
-    def __init__(self, rng: np.random.Generator, dim: int, tau_s: float, dt: float) -> None:
-        self.rng, self.a = rng, math.exp(-dt / max(tau_s, 1e-9))
-        self.x = rng.normal(size=dim)
-
-    def __call__(self) -> np.ndarray:
-        self.x = self.a * self.x + math.sqrt(1.0 - self.a**2) * self.rng.normal(size=self.x.size)
-        return self.x
-
-
 class _Hand:
     """One hand: where it means to be (displacement from rest, operator frame; roll) and its
     fingers (closure 0 open … 1 closed of ring + pinky, thumb-up, index + middle)."""
@@ -149,7 +138,7 @@ class MocapOperator:
         self.config = env.interface.config
         self.layout = env.observation_layout
         self.hands = {h: _Hand(h) for h in HANDS}
-        self._tremor = {h: _Noise(self.rng, 3, p.tremor_time_s, self.dt) for h in HANDS}
+        self._tremor = {h: CorrelatedNoise(self.rng, 3, p.tremor_time_s, self.dt) for h in HANDS}
         self._sway_phase = self.rng.uniform(0.0, 2.0 * math.pi, 2)
         self.heading = 0.0
         self._turn_to = self.rng.uniform(*p.turn_rad)
