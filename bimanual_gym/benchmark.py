@@ -62,8 +62,13 @@ class BenchmarkResult:
                 ", ".join(f"{k} {v * 1e6:.1f} us" for k, v in self.physics_breakdown.items()),
             ),
         ]
-        width = max(len(k) for k, _ in rows)
-        return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+        return _table(rows)
+
+
+def _table(rows: list[tuple[str, str]]) -> str:
+    """Two aligned columns: a label, its figure."""
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
 _TIMER = mujoco.mjtTimer
@@ -210,8 +215,7 @@ class CameraBenchmarkResult:
                 f"{self.env_frame_s / self.env_step_s:.1f}x a step)",
             ),
         ]
-        width = max(len(k) for k, _ in rows)
-        return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+        return _table(rows)
 
 
 def _bare_renderer(
@@ -353,8 +357,7 @@ class ProfileResult:
                 f"(1.2x needs <= {0.2 * self.raw_step_s * 1e6:.0f} us, with mj_kinematics)",
             ),
         ]
-        width = max(len(k) for k, _ in rows)
-        return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+        return _table(rows)
 
 
 def profile(
