@@ -21,7 +21,7 @@ from bimanual_gym.interface.chest_imu import JUSTIN_OPERATOR_SHOULDERS, UPRIGHT_
 from bimanual_gym.interface.myo_armbands import MyoConfig
 from bimanual_gym.policies.human_model import OperatorParams
 from bimanual_gym.policies.perception import Vision, glance
-from bimanual_gym.policies.plans import _pair, home_keys
+from bimanual_gym.policies.plans import home_keys, pads_around
 from bimanual_gym.policies.scripted_operator import Keyframe, Plan, ScriptedOperator
 
 SCENE_NAMES = ("bin/pos", "target/pos")
@@ -54,22 +54,18 @@ def plan_bin_carry(env, params: OperatorParams, scene) -> Plan:
     up, lift = np.array([0.0, 0.0, HOVER_M]), np.array([0.0, 0.0, LIFT_M])
     relaxed, grip = params.relaxed_cocontraction, params.grasp_cocontraction
 
-    def around(center: np.ndarray, half: float) -> tuple[np.ndarray, np.ndarray]:
-        offset = np.array([0.0, half, 0.0])
-        return center + offset, center - offset
-
     above = np.array([0.0, 0.0, ABOVE_M])
     keys = [
-        Keyframe(1.2, _pair(*around(start + above, y_open), relaxed)),
-        Keyframe(1.2, _pair(*around(start, y_open), relaxed)),
-        Keyframe(0.9, _pair(*around(start, y_closed), grip)),
-        Keyframe(0.4, _pair(*around(start, y_closed), grip)),  # feel the grip before lifting
-        Keyframe(1.2, _pair(*around(start + lift, y_closed), grip)),
-        Keyframe(2.4, _pair(*around(goal + lift, y_closed), grip)),
-        Keyframe(1.2, _pair(*around(goal, y_closed), grip)),
-        Keyframe(0.5, _pair(*around(goal, y_closed), grip)),
-        Keyframe(0.8, _pair(*around(goal, y_open), relaxed)),
-        Keyframe(1.0, _pair(*around(goal + up, y_open), relaxed)),
+        Keyframe(1.2, pads_around(start + above, y_open, relaxed)),
+        Keyframe(1.2, pads_around(start, y_open, relaxed)),
+        Keyframe(0.9, pads_around(start, y_closed, grip)),
+        Keyframe(0.4, pads_around(start, y_closed, grip)),  # feel the grip before lifting
+        Keyframe(1.2, pads_around(start + lift, y_closed, grip)),
+        Keyframe(2.4, pads_around(goal + lift, y_closed, grip)),
+        Keyframe(1.2, pads_around(goal, y_closed, grip)),
+        Keyframe(0.5, pads_around(goal, y_closed, grip)),
+        Keyframe(0.8, pads_around(goal, y_open, relaxed)),
+        Keyframe(1.0, pads_around(goal + up, y_open, relaxed)),
     ]
     return Plan(home_keys(env, params), keys)
 

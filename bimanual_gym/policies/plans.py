@@ -69,22 +69,18 @@ def plan_box_pick_place(env, params: OperatorParams, scene: Scene | None = None)
     lift = np.array([0.0, 0.0, LIFT_M])
     relaxed, grip = params.relaxed_cocontraction, params.grasp_cocontraction
 
-    def around(center: np.ndarray, half_width: float) -> tuple[np.ndarray, np.ndarray]:
-        offset = np.array([0.0, half_width, 0.0])
-        return center + offset, center - offset
-
     home = home_keys(env, params)
     keys = [
-        Keyframe(1.6, _pair(*around(box + up, y_open), relaxed)),
-        Keyframe(1.2, _pair(*around(box, y_open), relaxed)),
-        Keyframe(0.9, _pair(*around(box, y_closed), grip)),
-        Keyframe(0.3, _pair(*around(box, y_closed), grip)),  # feel the grip before lifting
-        Keyframe(1.1, _pair(*around(box + lift, y_closed), grip)),
-        Keyframe(2.8, _pair(*around(goal + lift, y_closed), grip)),
-        Keyframe(1.2, _pair(*around(goal, y_closed), grip)),
-        Keyframe(0.6, _pair(*around(goal, y_closed), grip)),
-        Keyframe(0.8, _pair(*around(goal, y_open), relaxed)),
-        Keyframe(1.2, _pair(*around(goal + up, y_open), relaxed)),
+        Keyframe(1.6, pads_around(box + up, y_open, relaxed)),
+        Keyframe(1.2, pads_around(box, y_open, relaxed)),
+        Keyframe(0.9, pads_around(box, y_closed, grip)),
+        Keyframe(0.3, pads_around(box, y_closed, grip)),  # feel the grip before lifting
+        Keyframe(1.1, pads_around(box + lift, y_closed, grip)),
+        Keyframe(2.8, pads_around(goal + lift, y_closed, grip)),
+        Keyframe(1.2, pads_around(goal, y_closed, grip)),
+        Keyframe(0.6, pads_around(goal, y_closed, grip)),
+        Keyframe(0.8, pads_around(goal, y_open, relaxed)),
+        Keyframe(1.2, pads_around(goal + up, y_open, relaxed)),
     ]
     return Plan(home, keys)
 
@@ -95,6 +91,13 @@ def plan_box_pick_place(env, params: OperatorParams, scene: Scene | None = None)
 TURN_LIFT_M = 0.15
 TILT_RAD = math.radians(50.0)  # 000 asks for > 45° each way; 5° of margin
 _Y_AXIS = np.array([0.0, 1.0, 0.0])
+
+
+def pads_around(center: np.ndarray, half_width: float, c: float) -> dict[str, HandKey]:
+    """Both hands' keys with the pads ``half_width`` either side of ``center`` along world y
+    (the left hand at +y), at co-contraction ``c``: a squeeze of an object between the hands."""
+    offset = np.array([0.0, half_width, 0.0])
+    return _pair(center + offset, center - offset, c)
 
 
 def _turned_pair(
