@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from bimanual_gym.control.impedance import add_site_actuators, add_target_frame
 from bimanual_gym.control.references import Dispatch, JointReference, check_keys
 from bimanual_gym.robots.baxter import BAXTER, BAXTER_FLOOR_Z_M, baxter_parts, baxter_spec
 from bimanual_gym.robots.parts import ArmHandles, RobotPart, arm_handles, arm_parts
@@ -113,19 +114,8 @@ def add_biomimetic_control(scene: mujoco.MjSpec, parts: Sequence[RobotPart]) -> 
     (gains written by :class:`BiomimeticController` every operator step)."""
     scene.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     for part in arm_parts(tuple(parts)):
-        target = scene.worldbody.add_body(name=f"{part.name}/target", mocap=True)
-        target.add_site(name=f"{part.name}/target", group=4, size=[0.01, 0.01, 0.01])
-        for i in range(TASK_DIM):
-            scene.add_actuator(
-                name=f"{part.name}/biomimetic{i}",
-                trntype=mujoco.mjtTrn.mjTRN_SITE,
-                target=part.ee_site,
-                refsite=f"{part.name}/target",
-                gear=np.eye(6)[i],
-                gainprm=[0.0] * 10,
-                biastype=_AFFINE,
-                biasprm=[0.0] * 10,
-            )
+        target = add_target_frame(scene, part)
+        add_site_actuators(scene, f"{part.name}/biomimetic", part.ee_site, target)
         for joint in part.joints:
             scene.add_actuator(
                 name=f"{joint}_posture",

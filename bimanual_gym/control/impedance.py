@@ -247,6 +247,33 @@ def _posture_name(group: str, j: int, k: int) -> str:
     return f"{group}/posture" if k == 1 else f"{group}/posture{j}"
 
 
+def add_target_frame(scene: mujoco.MjSpec, part: RobotPart) -> str:
+    """A mocap body carrying the site ``<part>/target``: the frame a reference puts the part's
+    end effector at (written by the controller every operator step); returns the site's name."""
+    name = f"{part.name}/target"
+    target = scene.worldbody.add_body(name=name, mocap=True)
+    target.add_site(name=name, group=4, size=[0.01, 0.01, 0.01])
+    return name
+
+
+def add_site_actuators(scene: mujoco.MjSpec, prefix: str, site: str, refsite: str) -> None:
+    """Six affine actuators ``<prefix>0`` .. ``<prefix>5`` with ``site`` transmission from
+    ``site`` to ``refsite`` (their lengths: the site's translation, then rotation vector, in the
+    refsite's frame); gear, gains and bias are placeholders the controller writes (a spring
+    along K's eigenvectors, module docstring)."""
+    for i in range(TASK_DIM):
+        scene.add_actuator(
+            name=f"{prefix}{i}",
+            trntype=mujoco.mjtTrn.mjTRN_SITE,
+            target=site,
+            refsite=refsite,
+            gear=np.eye(6)[i],
+            gainprm=[0.0] * 10,
+            biastype=_AFFINE,
+            biasprm=[0.0] * 10,
+        )
+
+
 def add_cartesian_impedance(
     scene: mujoco.MjSpec,
     parts: Sequence[RobotPart],
@@ -264,21 +291,9 @@ def add_cartesian_impedance(
     parts = tuple(parts)
     arms = arm_parts(parts)
     scene.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    for part in arms:
-        target = scene.worldbody.add_body(name=f"{part.name}/target", mocap=True)
-        target.add_site(name=f"{part.name}/target", group=4, size=[0.01, 0.01, 0.01])
-    for part in arms:
-        for i in range(TASK_DIM):
-            scene.add_actuator(
-                name=f"{part.name}/impedance{i}",
-                trntype=mujoco.mjtTrn.mjTRN_SITE,
-                target=part.ee_site,
-                refsite=f"{part.name}/target",
-                gear=np.eye(6)[i],
-                gainprm=[0.0] * 10,
-                biastype=_AFFINE,
-                biasprm=[0.0] * 10,
-            )
+    targets = [add_target_frame(scene, part) for part in arms]
+    for part, target in zip(arms, targets, strict=True):
+        add_site_actuators(scene, f"{part.name}/impedance", part.ee_site, target)
     for group in posture_groups(parts):
         chain = group_joints(parts, group)
         k = null_dimension(parts, group[0])
@@ -297,17 +312,7 @@ def add_cartesian_impedance(
             )
     for first, second in springs:
         a, b = part_named(arms, first), part_named(arms, second)
-        for i in range(TASK_DIM):
-            scene.add_actuator(
-                name=f"{spring_key(first, second)}/spring{i}",
-                trntype=mujoco.mjtTrn.mjTRN_SITE,
-                target=a.ee_site,
-                refsite=b.ee_site,
-                gear=np.eye(6)[i],
-                gainprm=[0.0] * 10,
-                biastype=_AFFINE,
-                biasprm=[0.0] * 10,
-            )
+        add_site_actuators(scene, f"{spring_key(first, second)}/spring", a.ee_site, b.ee_site)
     for part in parts:
         if part.kind is PartKind.BASE:
             for joint in part.joints:

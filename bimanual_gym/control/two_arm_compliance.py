@@ -59,6 +59,7 @@ from bimanual_gym.control.impedance import (
     CartesianImpedance,
     ImpedanceConfig,
     add_cartesian_impedance,
+    add_site_actuators,
     group_joints,
     posture_groups,
 )
@@ -384,17 +385,7 @@ class JustinRobots:
         left = f"{'motor/' if self.config.flexible else ''}{COUPLING[1]}/ee"
         right = f"{'motor/' if self.config.flexible else ''}{COUPLING[0]}/ee"
         level = add_level_frame(spec, left)
-        for i in range(6):
-            spec.add_actuator(
-                name=f"{COUPLING_KEY}/spring{i}",
-                trntype=mujoco.mjtTrn.mjTRN_SITE,
-                target=right,
-                refsite=level,
-                gear=np.eye(6)[i],
-                gainprm=[0.0] * 10,
-                biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                biasprm=[0.0] * 10,
-            )
+        add_site_actuators(spec, f"{COUPLING_KEY}/spring", right, level)
 
     def controller(
         self, model: mujoco.MjModel, config: ImpedanceConfig | None, period_s: float
