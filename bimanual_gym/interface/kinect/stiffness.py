@@ -111,6 +111,8 @@ class StiffnessConfig:
     """Postural stiffness and the gesture index (module docstring)."""
 
     epsilon: tuple[float, ...] = INITIAL_JOINT_STIFFNESS  # ε of eq. 2 [N m/rad]
+    # Our choices (001 Fig. 12 names a threshold and rates but gives no numbers; set once when
+    # the interface was written, before study 001 ran, and not changed against its outcome).
     max_index: float = 12.0  # P's threshold (001 Fig. 12: "increasing stiffness with a threshold")
     raise_rate_per_s: float = 4.0  # dP/dt while a fist is held
     lower_rate_per_s: float = 8.0  # −dP/dt while fingers are spread
