@@ -76,13 +76,7 @@ def test_learning_env_and_shaping_term():
     )
 
 
-def test_wilson_interval_and_config_validation():
-    assert sb3.wilson_interval(0, 20)[0] == 0.0 and sb3.wilson_interval(0, 20)[1] == pytest.approx(
-        0.161, abs=1e-3
-    )
-    assert sb3.wilson_interval(20, 20)[1] == 1.0
-    lo, hi = sb3.wilson_interval(8, 10)
-    assert lo < 0.8 < hi
+def test_config_validation():
     with pytest.raises(ValueError, match="algo"):
         sb3.RLConfig(algo="dqn")
     with pytest.raises(ValueError, match="env id"):

@@ -42,6 +42,7 @@ import gymnasium as gym
 import numpy as np
 
 from bimanual_gym._extras import progress_bar, require
+from bimanual_gym.learning.evaluate import wilson_interval
 from bimanual_gym.vector_env import SharedMemoryVectorEnv, as_sb3
 from bimanual_gym.wrappers import NormalizeChannels, TaskSpaceAction
 
@@ -151,16 +152,6 @@ class RLConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate (sound at 0 and n successes)."""
-    if n <= 0:
-        raise ValueError("n must be >= 1")
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def evaluate(
