@@ -73,23 +73,20 @@ class _Episode:
     grip: box_workcell.GripRecord = field(default_factory=lambda: box_workcell.GripRecord(()))
 
 
-class BoxPickPlace:
+class BoxPickPlace(box_workcell.BoxTask):
     """Pick the box up in the right area, carry it over the obstacle, place it in the left one."""
 
     name = "BoxPickPlace"
-    home_joint_positions = None  # solved by IK for the home hand poses
 
     def __init__(
         self, config: BoxPickPlaceConfig | None = None, robots: ImpedanceArms | None = None
     ) -> None:
-        self.config = config or BoxPickPlaceConfig()
-        # The task is handed its robots (dm_control's way); by default 000's two Pandas.
-        self.robots = robots if robots is not None else box_workcell.PANDAS
-        self.time_limit_s = self.config.time_limit_s
-        z_rest = box_workcell.BOX_REST_Z
-        self.box_rest_z = z_rest
-        self.start_pos = np.array([*self.config.start_area_center, z_rest])
-        self.goal_pos = np.array([*self.config.goal_area_center, z_rest])
+        config = config or BoxPickPlaceConfig()
+        layout = ChannelLayout(
+            [vec3("obstacle/pos", unit="m (world)"), vec3("goal/pos", unit="m (world)")]
+        )
+        super().__init__(config, robots, config.start_area_center, layout)
+        self.goal_pos = np.array([*config.goal_area_center, self.box_rest_z])
         self.obstacle_start = np.array(
             [
                 (self.start_pos[0] + self.goal_pos[0]) / 2,
@@ -97,27 +94,14 @@ class BoxPickPlace:
                 box_workcell.TABLE_TOP_Z + OBSTACLE_HEIGHT_M / 2,
             ]
         )
-        self.home_hand_poses = box_workcell.home_hand_poses()
-        self.observation_layout = box_workcell.box_observation_layout() + ChannelLayout(
-            [vec3("obstacle/pos", unit="m (world)"), vec3("goal/pos", unit="m (world)")]
-        )
         self._episode = _Episode()
 
     # -- scene ------------------------------------------------------------------------------
     def build(self, spec: mujoco.MjSpec) -> None:
         box_workcell.add_table_and_box(spec, self.start_pos)
-        world = spec.worldbody
-        for name, (x, y) in (("start_area", self.start_pos[:2]), ("goal_area", self.goal_pos[:2])):
-            world.add_geom(
-                name=name,
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[AREA_SIDE_M / 2, AREA_SIDE_M / 2, 0.0005],
-                pos=[x, y, box_workcell.TABLE_TOP_Z + 0.0005],
-                contype=0,
-                conaffinity=0,
-                rgba=[0.2, 0.6, 0.3, 1.0] if name == "goal_area" else [0.6, 0.3, 0.2, 1.0],
-            )
-        obstacle = world.add_body(name="obstacle", pos=list(self.obstacle_start))
+        box_workcell.add_area(spec, "start_area", self.start_pos[:2], [0.6, 0.3, 0.2, 1.0])
+        box_workcell.add_area(spec, "goal_area", self.goal_pos[:2], [0.2, 0.6, 0.3, 1.0])
+        obstacle = spec.worldbody.add_body(name="obstacle", pos=list(self.obstacle_start))
         obstacle.add_freejoint(name="obstacle")
         obstacle.add_geom(
             name="obstacle",
@@ -132,8 +116,7 @@ class BoxPickPlace:
         add_contact_sensor(spec, "obstacle_table", "obstacle", "table")
 
     def bind(self, model: mujoco.MjModel) -> None:
-        self.watch = box_workcell.BoxWatch(model, self.robots.parts)
-        self.box = self.watch.box
+        super().bind(model)
         joint = model.joint("obstacle").id
         adr = model.jnt_qposadr[joint]
         self._obstacle_qpos = slice(adr, adr + 7)
@@ -141,12 +124,9 @@ class BoxPickPlace:
         self._obstacle_table = contact_sensor_adr(model, "obstacle_table")
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
-        cfg = self.config
-        box_workcell.place_box(
-            data, self.box, self.start_pos, rng, cfg.box_start_noise_m, cfg.box_start_yaw_noise_rad
-        )
+        grip = self.reset_box(data, rng)
         data.qpos[self._obstacle_qpos] = [*self.obstacle_start, 1.0, 0.0, 0.0, 0.0]
-        self._episode = _Episode(grip=box_workcell.GripRecord(self.watch.sides))
+        self._episode = _Episode(grip=grip)
 
     # -- per step -----------------------------------------------------------------------------
     def observe(self, data: mujoco.MjData) -> np.ndarray:

@@ -80,29 +80,22 @@ class _Episode:
     grip: box_workcell.GripRecord = field(default_factory=lambda: box_workcell.GripRecord(()))
 
 
-class BoxRotate:
+class BoxRotate(box_workcell.BoxTask):
     """Pick the centred box up, turn it 90° about the grasp axis (world y), set it down."""
 
     name = "BoxRotate"
-    home_joint_positions = None  # solved by IK for the home hand poses
 
     def __init__(
         self, config: BoxRotateConfig | None = None, robots: ImpedanceArms | None = None
     ) -> None:
-        self.config = config or BoxRotateConfig()
-        # The task is handed its robots (dm_control's way); by default 000's two Pandas.
-        self.robots = robots if robots is not None else box_workcell.PANDAS
-        self.time_limit_s = self.config.time_limit_s
-        self.box_rest_z = box_workcell.BOX_REST_Z
-        self.start_pos = np.array([*self.config.box_center, box_workcell.BOX_REST_Z])
-        self.home_hand_poses = box_workcell.home_hand_poses()
-        self.observation_layout = box_workcell.box_observation_layout() + ChannelLayout(
+        config = config or BoxRotateConfig()
+        layout = ChannelLayout(
             [
                 scalar("box/rotation_y", -math.pi, math.pi, unit="rad, about world y since start"),
                 scalar("task/lifted", 0.0, 1.0, unit="1 once the box was lifted"),
             ]
         )
-        self._start_quat = np.array([1.0, 0.0, 0.0, 0.0])
+        super().__init__(config, robots, config.box_center, layout)
         self._episode = _Episode()
 
     # -- scene ------------------------------------------------------------------------------
@@ -110,22 +103,13 @@ class BoxRotate:
         box_workcell.add_table_and_box(spec, self.start_pos)
         box_workcell.add_box_contact_sensors(spec)
 
-    def bind(self, model: mujoco.MjModel) -> None:
-        self.watch = box_workcell.BoxWatch(model, self.robots.parts)
-        self.box = self.watch.box
-
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
-        cfg = self.config
-        box_workcell.place_box(
-            data, self.box, self.start_pos, rng, cfg.box_start_noise_m, cfg.box_start_yaw_noise_rad
-        )
-        self._start_quat = data.qpos[self.box.qpos][3:].copy()
-        self._episode = _Episode(grip=box_workcell.GripRecord(self.watch.sides))
+        self._episode = _Episode(grip=self.reset_box(data, rng))
 
     # -- per step -----------------------------------------------------------------------------
     def rotation_rad(self, data: mujoco.MjData) -> float:
         """θ: the box's signed rotation about world y since the start [rad]."""
-        return box_workcell.rotation_about_y_rad(data.xquat[self.box.body], self._start_quat)
+        return self.rotation_about_y_rad(data)
 
     def observe(self, data: mujoco.MjData) -> np.ndarray:
         ep = self._episode

@@ -73,24 +73,16 @@ class _Episode:
         return self.max_ccw_rad > TILT_MIN_RAD and self.max_cw_rad > TILT_MIN_RAD
 
 
-class BoxTilt:
+class BoxTilt(box_workcell.BoxTask):
     """Pick the centred box up, tilt it > 45° both ways about world y, put it back."""
 
     name = "BoxTilt"
-    home_joint_positions = None  # solved by IK for the home hand poses
 
     def __init__(
         self, config: BoxTiltConfig | None = None, robots: ImpedanceArms | None = None
     ) -> None:
-        self.config = config or BoxTiltConfig()
-        # The task is handed its robots (dm_control's way); by default 000's two Pandas.
-        self.robots = robots if robots is not None else box_workcell.PANDAS
-        self.time_limit_s = self.config.time_limit_s
-        self.box_rest_z = box_workcell.BOX_REST_Z
-        self.start_pos = np.array([*self.config.box_center, box_workcell.BOX_REST_Z])
-        self.goal_pos = self.start_pos.copy()  # "place it back in the initial position"
-        self.home_hand_poses = box_workcell.home_hand_poses()
-        self.observation_layout = box_workcell.box_observation_layout() + ChannelLayout(
+        config = config or BoxTiltConfig()
+        layout = ChannelLayout(
             [
                 scalar("box/tilt_y", -math.pi, math.pi, unit="rad, about world y since start"),
                 scalar("task/max_tilt_ccw", 0.0, math.pi, unit="rad, largest positive tilt"),
@@ -99,39 +91,23 @@ class BoxTilt:
                 vec3("goal/pos", unit="m (world), the start area's centre"),
             ]
         )
-        self._start_quat = np.array([1.0, 0.0, 0.0, 0.0])
+        super().__init__(config, robots, config.box_center, layout)
+        self.goal_pos = self.start_pos.copy()  # "place it back in the initial position"
         self._episode = _Episode()
 
     # -- scene ------------------------------------------------------------------------------
     def build(self, spec: mujoco.MjSpec) -> None:
         box_workcell.add_table_and_box(spec, self.start_pos)
-        spec.worldbody.add_geom(
-            name="start_area",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[AREA_SIDE_M / 2, AREA_SIDE_M / 2, 0.0005],
-            pos=[*self.start_pos[:2], box_workcell.TABLE_TOP_Z + 0.0005],
-            contype=0,
-            conaffinity=0,
-            rgba=[0.2, 0.6, 0.3, 1.0],
-        )
+        box_workcell.add_area(spec, "start_area", self.start_pos[:2], [0.2, 0.6, 0.3, 1.0])
         box_workcell.add_box_contact_sensors(spec)
 
-    def bind(self, model: mujoco.MjModel) -> None:
-        self.watch = box_workcell.BoxWatch(model, self.robots.parts)
-        self.box = self.watch.box
-
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
-        cfg = self.config
-        box_workcell.place_box(
-            data, self.box, self.start_pos, rng, cfg.box_start_noise_m, cfg.box_start_yaw_noise_rad
-        )
-        self._start_quat = data.qpos[self.box.qpos][3:].copy()
-        self._episode = _Episode(grip=box_workcell.GripRecord(self.watch.sides))
+        self._episode = _Episode(grip=self.reset_box(data, rng))
 
     # -- per step -----------------------------------------------------------------------------
     def tilt_rad(self, data: mujoco.MjData) -> float:
         """φ: the box's signed tilt about world y since the start [rad], ccw positive."""
-        return box_workcell.rotation_about_y_rad(data.xquat[self.box.body], self._start_quat)
+        return self.rotation_about_y_rad(data)
 
     def observe(self, data: mujoco.MjData) -> np.ndarray:
         ep = self._episode

@@ -7,16 +7,18 @@ the operator; y to the operator's left; z up); a table whose top is the bases' p
 The box: "a cubic box of ≃ 1 kg with l_box ≃ 0.22 m" (000 §IV-B.1), "the same box" in the
 rotation and tilting tasks (§IV-B.2-3).
 
-Shared by the box tasks: the scene (table, box, camera, the box's contact sensors), the
-operator's home pose, the box's start noise and observation, one reading of the box per step
-(:class:`BoxWatch`: pose, tilt, speed, table/floor contact, pad forces, grip), the resting test,
-the reach/grasp/lift reward terms and the grip-force statistics (:class:`GripRecord`).
+Shared by the box tasks (:class:`BoxTask`): the scene (table, box, camera, the box's contact
+sensors, the areas drawn on the table), the operator's home pose, the box's start noise and
+observation, one reading of the box per step (:class:`BoxWatch`: pose, tilt, speed, table/floor
+contact, pad forces, grip), the resting test, the reach/grasp/lift reward terms and the
+grip-force statistics (:class:`GripRecord`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -156,6 +158,66 @@ def place_box(
     qpos = data.qpos[box.qpos]
     qpos[:3] = pos + np.array([offset[0], offset[1], 0.0])
     qpos[3:] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+
+
+def add_area(spec: mujoco.MjSpec, name: str, xy: np.ndarray, rgba: list[float]) -> None:
+    """A square area of side ``AREA_SIDE_M`` drawn on the table (visual only: no contact)."""
+    spec.worldbody.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[AREA_SIDE_M / 2, AREA_SIDE_M / 2, 0.0005],
+        pos=[xy[0], xy[1], TABLE_TOP_Z + 0.0005],
+        contype=0,
+        conaffinity=0,
+        rgba=rgba,
+    )
+
+
+class BoxTask:
+    """What the three box tasks share (a task of the :class:`~bimanual_gym.envs.teleop_env.Task`
+    protocol; the subclass adds its scene, observation, evaluation and metrics): its config
+    (``time_limit_s``, ``box_start_noise_m``, ``box_start_yaw_noise_rad``), its robots (by default
+    000's two Pandas: the task is handed its robots, dm_control's way), the box starting at rest at
+    ``box_xy``, the operator's home hand poses, the box's observation followed by the task's
+    ``layout``, the box watched every step, and its start orientation (for the rotation about
+    world y the rotation and tilting tasks measure)."""
+
+    home_joint_positions = None  # solved by IK for the home hand poses
+
+    def __init__(
+        self,
+        config: Any,
+        robots: ImpedanceArms | None,
+        box_xy: tuple[float, float],
+        layout: ChannelLayout,
+    ) -> None:
+        self.config = config
+        self.robots = robots if robots is not None else PANDAS
+        self.time_limit_s = config.time_limit_s
+        self.box_rest_z = BOX_REST_Z
+        self.start_pos = np.array([*box_xy, BOX_REST_Z])
+        self.home_hand_poses = home_hand_poses()
+        self.observation_layout = box_observation_layout() + layout
+        self._start_quat = np.array([1.0, 0.0, 0.0, 0.0])
+
+    def bind(self, model: mujoco.MjModel) -> None:
+        self.watch = BoxWatch(model, self.robots.parts)
+        self.box = self.watch.box
+
+    def reset_box(self, data: mujoco.MjData, rng: np.random.Generator) -> GripRecord:
+        """Place the box (:func:`place_box`, the config's noise), remember its orientation, and
+        return a fresh grip record for the episode."""
+        cfg = self.config
+        place_box(
+            data, self.box, self.start_pos, rng, cfg.box_start_noise_m, cfg.box_start_yaw_noise_rad
+        )
+        self._start_quat = data.qpos[self.box.qpos][3:].copy()
+        return GripRecord(self.watch.sides)
+
+    def rotation_about_y_rad(self, data: mujoco.MjData) -> float:
+        """The box's signed rotation about world y since the start [rad]
+        (:func:`rotation_about_y_rad`)."""
+        return rotation_about_y_rad(data.xquat[self.box.body], self._start_quat)
 
 
 def box_observation_layout() -> ChannelLayout:
