@@ -1,8 +1,24 @@
 """004 §V on Justin (control/two_arm_compliance.py): the applied torques are the gradient of the
 springs' potential V = V_dr + V_dl + V_rl (an independent numpy evaluation, central
 differences, relative error <= 1e-6, random states, full symmetric K_t), the controlled robot
-is passive (zero input, damping: the stored energy never increases; rigid and flexible joints),
-and the coupling spring alone pulls the hands with equal and opposite forces."""
+is passive (zero input, damping: 004 §V-A's stored energy, with V at the chain the springs act
+on, never increases at any 1 ms physics step; rigid and flexible joints; controllers made
+non-passive fail the same check, and V at the link hands is shown to be no storage of flexible
+joints), and the coupling spring alone pulls the hands with equal and opposite forces.
+
+Measured (tests' passivity scenario, 1.2 s, flexible joints; largest one-step rise / S_0, and
+the energy gained over all steps / S_0):
+
+    integrator    step      V at the springs' chain    V at the link hands
+    implicitfast  1 ms      -2.2e-5, gain 0            +1.5e-3, gain 8.6e-3
+    implicitfast  0.5 ms    -1.1e-5, gain 0            +1.0e-3, gain 1.0e-2
+    implicitfast  0.125 ms  -2.8e-6, gain 0            +2.5e-4, gain 9.1e-3
+    implicit      (the same as implicitfast to 3 digits)
+    RK4, Euler    <= 0.5 ms diverge; 0.125 ms: -2.8e-6, gain 0; +2.6e-4, gain 9.0e-3
+
+Rigid joints: every rise negative (-1.7e-6 at 1 ms). The link-hand column's gain does not
+shrink with the step: not discretisation error but no storage function (module of the
+controller, "Passivity")."""
 
 from __future__ import annotations
 
@@ -16,11 +32,19 @@ from bimanual_gym.control.two_arm_compliance import (
     COUPLING,
     COUPLING_KEY,
     LEVEL_FRAME,
+    PHYSICS_DT_S,
     JustinRobots,
     SpatialSpring,
     TwoArmCompliance,
 )
-from bimanual_gym.robots.justin import LWR_JOINTS, LWR_POSTURE_RAD, JustinConfig
+from bimanual_gym.robots.justin import (
+    LWR_JOINT_STIFFNESS,
+    LWR_JOINTS,
+    LWR_POSTURE_RAD,
+    TORSO_JOINT_STIFFNESS,
+    TORSO_JOINTS,
+    JustinConfig,
+)
 
 SIDES = ("left", "right")
 
@@ -53,8 +77,10 @@ def _random_psd(rng, scale: float) -> np.ndarray:
     return scale * (a @ a.T / 3.0 + 0.2 * np.eye(3))
 
 
-def _hand(model, data, side):
-    site = model.site(f"{side}/ee").id
+def _hand(model, data, side, prefix=""):
+    """The pose of ``side``'s hand site: the link chain's (``prefix`` "") or the motor chain's
+    ("motor/", flexible joints: where the controller's springs act)."""
+    site = model.site(f"{prefix}{side}/ee").id
     quat = np.empty(4)
     mujoco.mju_mat2Quat(quat, data.site_xmat[site])
     return data.site_xpos[site].copy(), quat, data.site_xmat[site].reshape(3, 3).copy()
@@ -69,13 +95,14 @@ def _rotvec(rel: np.ndarray) -> np.ndarray:
     return angle / (2.0 * np.sin(angle)) * axis
 
 
-def _potential(model, data, refs) -> float:
+def _potential(model, data, refs, prefix="") -> float:
     """V of 004 §V-C as executed (module docstring of two_arm_compliance): the arm springs'
     ½ Δp_tᵀ K Δp_t + ½ rᵀ K_r r in the target frame, the coupling spring's ½ (Δp - Δp_d)ᵀ K_t
-    (Δp - Δp_d) in the world, Δp from the level frame on the left hand to the right hand."""
+    (Δp - Δp_d) in the world, Δp from the level frame on the left hand to the right hand;
+    the hands those of the chain ``prefix`` names (:func:`_hand`)."""
     v = 0.0
     for side in SIDES:
-        p, _, rot = _hand(model, data, side)
+        p, _, rot = _hand(model, data, side, prefix)
         ref = refs[side]
         rot_d = np.empty(9)
         mujoco.mju_quat2Mat(rot_d, ref.quat_wxyz)
@@ -83,7 +110,7 @@ def _potential(model, data, refs) -> float:
         x = np.concatenate([rot_d.T @ (p - ref.pos), _rotvec(rot_d.T @ rot)])
         v += 0.5 * x @ ref.stiffness @ x
     spring = refs[COUPLING_KEY]
-    p_r, _, _ = _hand(model, data, COUPLING[0])
+    p_r, _, _ = _hand(model, data, COUPLING[0], prefix)
     x = p_r - data.site_xpos[model.site(LEVEL_FRAME).id] - spring.offset[:3]
     k = np.asarray(spring.stiffness)
     v += 0.5 * x @ (k if k.ndim == 2 else np.diag(k))[:3, :3] @ x
@@ -174,20 +201,66 @@ def test_anisotropic_rotational_stiffness_is_the_gradient_to_first_order():
     assert 1e-6 < err < 1e-2
 
 
-def _stored_energy(model, data, refs) -> float:
-    """Kinetic energy, the joint springs' (flexible joints) and the Cartesian springs' (V)."""
-    mujoco.mj_energyPos(model, data)
-    mujoco.mj_energyVel(model, data)
-    return float(data.energy[0] + data.energy[1] + _potential(model, data, refs))
+def _joint_spring_energy(model, data) -> float:
+    """½ (θ - q)ᵀ K (θ - q), eq. 1-2's joint springs, K from robots/justin.py's tables (not
+    MuJoCo's ``mj_energyPos``, whose sum also holds gravity's potential)."""
+    chains = [(TORSO_JOINTS, TORSO_JOINT_STIFFNESS)] + [
+        (tuple(f"{side}/{j}" for j in LWR_JOINTS), LWR_JOINT_STIFFNESS) for side in SIDES
+    ]
+    energy = 0.0
+    for joints, stiffness in chains:
+        for joint, k in zip(joints, stiffness, strict=True):
+            theta = data.qpos[model.joint(f"motor/{joint}").qposadr[0]]
+            energy += 0.5 * k * (theta - data.qpos[model.joint(joint).qposadr[0]]) ** 2
+    return energy
 
 
-@pytest.mark.parametrize("flexible", [False, True])
-def test_zero_input_with_damping_never_gains_energy(flexible):
-    """004 §V-A: passivity. Desired frames held still away from the hands (zero input), the
-    springs' damping and the joints' friction on: the stored energy only decreases."""
+def _stored_energy(model, data, probe, refs, flexible, prefix) -> float:
+    """004 §V-A's storage function of the controlled robot at ``data``'s state (its qpos and
+    qvel copied to ``probe``, whose kinematics and mass matrix are brought to them: after
+    ``mj_step`` the data's poses and M are of the state before the step, its qpos and qvel of
+    the state after, and an energy mixing the two is of no instant at all):
+
+        S = ½ q̇ᵀ M(q) q̇ + ½ θ̇ᵀ B_τ θ̇ + ½ (θ - q)ᵀ K (θ - q) + V(H(θ))
+
+    the links' and the motors' kinetic energy (MuJoCo's M holds both: the motors' inertia is
+    the motor joints' armature B_τ = (1 + K_τ)^-1 B, the inertia eq. 3's torque loop leaves,
+    004 footnote 3), the joint springs of eq. 1-2 (:func:`_joint_spring_energy`) and the
+    springs' potential V (:func:`_potential`) at the hands of the chain ``prefix`` names.
+    Where the springs act, that is: the motor chain's hands H(θ) with flexible joints
+    (control/two_arm_compliance.py evaluates eq. 5's compliance at q̄(θ) ≈ θ), the links'
+    with rigid ones. No gravity term: every moving body carries ``gravcomp=1``, so gravity
+    and its compensation cancel on each and do no work (checked in the run)."""
+    probe.qpos[:], probe.qvel[:] = data.qpos, data.qvel
+    mujoco.mj_fwdPosition(model, probe)
+    momentum = np.zeros(model.nv)
+    mujoco.mj_mulM(model, probe, momentum, probe.qvel)
+    energy = 0.5 * probe.qvel @ momentum + _potential(model, probe, refs, prefix)
+    return energy + (_joint_spring_energy(model, probe) if flexible else 0.0)
+
+
+def _passivity_run(
+    flexible: bool,
+    prefix: str | None = None,
+    timestep: float = PHYSICS_DT_S,
+    seconds: float = 1.2,
+    stiffness_scale: float = 1.0,
+    damping_scale: float = 1.0,
+) -> np.ndarray:
+    """The stored energy (:func:`_stored_energy`) at the start and after every physics step of
+    ``seconds`` with zero input: desired frames held still 0.1 m and 0.3 rad away from the
+    hands, gravity on and compensated, the springs' damping and the joints' friction on; the
+    controller commanded at the 50 Hz operator rate as the env does (poses brought to the
+    state first). ``prefix``: whose hands V is taken at (default: where the springs act);
+    ``stiffness_scale``, ``damping_scale``: the arm springs' applied stiffness and damping
+    scaled after every command, V left as it is (deliberately non-passive controllers: a force
+    that is not V's gradient, a negative damping)."""
     rng = np.random.default_rng(3)
-    robots, model, data = _scene(flexible)
-    model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    robots, model, data = _scene(flexible, gravity=True)
+    model.opt.timestep = timestep
+    moving = model.body_weldid != 0
+    assert np.all(model.body_gravcomp[moving & (model.body_mass > 0)] == 1.0)
+    probe = mujoco.MjData(model)
     _random_state(model, data, rng)
     ctrl = robots.controller(model, ImpedanceConfig(null_stiffness=0.0), 0.02)
     ctrl.reset(data)
@@ -200,21 +273,74 @@ def test_zero_input_with_damping_never_gains_energy(flexible):
         mujoco.mju_mulQuat(q_d, q, turn)
         desired[side] = (p + np.array([0.06, 0.03, -0.08]), q_d)
     refs = TwoArmCompliance(arm_horizontal=300.0).references(desired)
-    energies = []
-    for _ in range(60):  # 1.2 s at the 50 Hz operator rate
+    if prefix is None:
+        prefix = "motor/" if flexible else ""
+    arm_springs = [model.actuator(f"{s}/impedance{i}").id for s in SIDES for i in range(6)]
+    substeps = round(0.02 / timestep)
+    energies = [_stored_energy(model, data, probe, refs, flexible, prefix)]
+    for _ in range(round(seconds / 0.02)):
+        mujoco.mj_kinematics(model, data)
         ctrl.command(data, refs)
-        for _ in range(20):
+        model.actuator_biasprm[arm_springs, 1] *= stiffness_scale
+        model.actuator_biasprm[arm_springs, 2] *= damping_scale
+        for _ in range(substeps):
             mujoco.mj_step(model, data)
-            energies.append(_stored_energy(model, data, refs))
-    energies = np.array(energies)
+            energies.append(_stored_energy(model, data, probe, refs, flexible, prefix))
+    return np.array(energies)
+
+
+def _gains_energy(energies: np.ndarray) -> bool:
+    """Whether some physics step ends with more stored energy than it started with, beyond
+    rounding (1e-10 of the energy at the start), or with none that is finite (diverged)."""
+    return not np.diff(energies).max() <= 1e-10 * energies[0]
+
+
+@pytest.mark.parametrize("flexible", [False, True])
+def test_zero_input_with_damping_never_gains_energy(flexible):
+    """004 §V-A: passivity. With zero input the stored energy (:func:`_stored_energy`) never
+    increases, at any 1 ms physics step of MuJoCo's implicitfast integrator (the env's), to
+    rounding (:func:`_gains_energy`), and decays.
+
+    This held with rigid joints only, and flexible steps gained up to 0.2 % while the storage
+    took V at the *link* hands H(q): no storage function of this controller, whose springs
+    act at the motors (:func:`test_link_side_potential_is_no_storage_of_flexible_joints`),
+    and an energy of mixed instants (after ``mj_step``: M and poses of the state before the
+    step, velocities of the one after). With the storage of the springs' chain, as the joint
+    springs and the damping make it, not a step gains: the integrator's discretisation error
+    is below the dissipation of every step here (implicit, and RK4 and Euler at the 0.125 ms
+    they need to be stable, agree), so the property is checked at the env's own step."""
+    energies = _passivity_run(flexible)
     assert energies[0] > 1.0 and energies[-1] < 0.05 * energies[0]
-    rises = np.diff(energies)
-    # Rigid: never (to rounding). Flexible: single steps gain up to 0.2 % of the initial
-    # energy; our reading: the motor chain's passive torso joint and the
-    # level frame hang on MuJoCo's soft equalities of near-massless bodies, whose constraint
-    # deformation the energy here does not count (not proven).
-    tolerance = 2e-3 if flexible else 1e-9
-    assert rises.max() <= tolerance * energies[0], rises.max()
+    assert not _gains_energy(energies), np.diff(energies).max() / energies[0]
+
+
+@pytest.mark.parametrize("flexible", [False, True])
+@pytest.mark.parametrize(
+    "applied",
+    [{"stiffness_scale": 2.0}, {"damping_scale": -1.0}],
+    ids=["force-not-the-gradient", "negative-damping"],
+)
+def test_passivity_check_catches_a_non_passive_controller(flexible, applied):
+    """The check can fail: arm springs that push twice as hard as V's gradient, or whose
+    damping is negated, gain energy (by 0.3-0.9 % of the start's in one step, resp. 6x it;
+    with flexible joints the negated damping diverges: the motor chain's small inertia makes
+    the implicit step's M - h D indefinite)."""
+    assert _gains_energy(_passivity_run(flexible, seconds=0.2, **applied))
+
+
+def test_link_side_potential_is_no_storage_of_flexible_joints():
+    """A storage taken with V at the link hands H(q) (the bookkeeping this module used before)
+    gains energy with flexible joints, and not as a discretisation error would: the energy it
+    gains in 0.2 s does not shrink when the step is halved (measured: 0.86 % of the start's at
+    1 ms, 1.01 % at 0.5 ms; a first-order integrator's error would halve, at least). It is the
+    continuous dynamics: that storage's rate is the true one's (minus the dissipation) plus
+    d/dt [V(q) - V(θ)], and V(q) - V(θ) ≈ -∇V(θ)ᵀ(θ - q) follows the joints' deflection, which
+    oscillates with the joints' own modes and is no dissipation."""
+    gains = []
+    for timestep in (PHYSICS_DT_S, PHYSICS_DT_S / 2):
+        energies = _passivity_run(True, prefix="", timestep=timestep, seconds=0.2)
+        gains.append(np.clip(np.diff(energies), 0.0, None).sum() / energies[0])
+    assert gains[0] > 1e-3 and gains[1] > 0.8 * gains[0], gains
 
 
 def test_coupling_spring_alone_pulls_the_hands_equal_and_opposite():

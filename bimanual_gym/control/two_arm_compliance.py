@@ -38,6 +38,21 @@ damping on the joint deflection θ - q (a tendon damper: on the real robot it ac
 side only, here on both sides of the joint — the one approximation of the loop). Physics and
 both loops run at 004's 1 kHz (:data:`PHYSICS_DT_S`).
 
+Passivity (004 §V-A): with the desired frames still, the storage
+
+    S = ½ q̇ᵀ M(q) q̇ + ½ θ̇ᵀ (1 + K_τ)^-1 B θ̇ + ½ (θ - q)ᵀ K (θ - q) + V(H(θ))
+
+never increases (flexible joints; rigid: the first and last terms with H(q)): the springs'
+forces are V's gradient where they act, on the motor chain H(θ); the joint springs are
+conservative; D, the deflection damping and the bearings' friction only dissipate; gravity
+and its compensation cancel on every body (all carry ``gravcomp``), so S has no gravity term.
+V taken at the link hands H(q) is no storage of this controller: its rate differs from S's by
+d/dt [V(q) - V(θ)], which follows the oscillating joint deflection, and in the tests'
+scenario it gains ~1 % of its value in the first 0.2 s at any time step (what a test once
+allowed as "up to 0.2 % a step"; not the integrator's: with S no step of implicitfast at 1 ms
+gains, tests/test_two_arm_compliance.py). 004's [21] takes V at q̄(θ); its storage follows the
+same evaluation point, ours θ (above).
+
 The torso: a :class:`JointReference` for ``"torso"`` sets the posture the nullspace term pulls
 the torso joints towards (the chest IMU's reading, interface/chest_imu.py); the torso is part
 of both hands' chains, so the posture term uses the stacked two-hand Jacobian (kernel 5:
