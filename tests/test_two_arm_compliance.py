@@ -6,8 +6,9 @@ on, never increases at any 1 ms physics step; rigid and flexible joints; control
 non-passive fail the same check, and V at the link hands is shown to be no storage of flexible
 joints), and the coupling spring alone pulls the hands with equal and opposite forces.
 
-Measured (tests' passivity scenario, 1.2 s, flexible joints; largest one-step rise / S_0, and
-the energy gained over all steps / S_0):
+Measured (the passivity scenario, 1.2 s, flexible joints): the largest change of the stored
+energy in one physics step / S_0 (negative: every step loses), and the energy gained over
+all steps that gain / S_0:
 
     integrator    step      V at the springs' chain    V at the link hands
     implicitfast  1 ms      -2.2e-5, gain 0            +1.5e-3, gain 8.6e-3
@@ -16,7 +17,7 @@ the energy gained over all steps / S_0):
     implicit      (the same as implicitfast to 3 digits)
     RK4, Euler    <= 0.5 ms diverge; 0.125 ms: -2.8e-6, gain 0; +2.6e-4, gain 9.0e-3
 
-Rigid joints: every rise negative (-1.7e-6 at 1 ms). The link-hand column's gain does not
+Rigid joints: every step loses (at least 1.7e-6 S_0 at 1 ms). The link-hand column's gain does not
 shrink with the step: not discretisation error but no storage function (module of the
 controller, "Passivity")."""
 
@@ -301,14 +302,14 @@ def test_zero_input_with_damping_never_gains_energy(flexible):
     increases, at any 1 ms physics step of MuJoCo's implicitfast integrator (the env's), to
     rounding (:func:`_gains_energy`), and decays.
 
-    This held with rigid joints only, and flexible steps gained up to 0.2 % while the storage
-    took V at the *link* hands H(q): no storage function of this controller, whose springs
-    act at the motors (:func:`test_link_side_potential_is_no_storage_of_flexible_joints`),
-    and an energy of mixed instants (after ``mj_step``: M and poses of the state before the
-    step, velocities of the one after). With the storage of the springs' chain, as the joint
-    springs and the damping make it, not a step gains: the integrator's discretisation error
-    is below the dissipation of every step here (implicit, and RK4 and Euler at the 0.125 ms
-    they need to be stable, agree), so the property is checked at the env's own step."""
+    The check used to pass with rigid joints only; flexible steps were allowed to gain 0.2 %
+    of S_0, because its storage took V at the *link* hands H(q), no storage of this controller,
+    whose springs act at the motors (``test_link_side_potential_is_no_storage_...`` below),
+    and mixed instants (after ``mj_step``: M and poses of the state before the step,
+    velocities of the one after). With the storage of the springs' chain not a step gains: the
+    integrator's discretisation error is below every step's dissipation here (implicit, and
+    RK4 and Euler at the 0.125 ms they need to be stable, agree: module docstring), so the
+    property is checked at the env's own step."""
     energies = _passivity_run(flexible)
     assert energies[0] > 1.0 and energies[-1] < 0.05 * energies[0]
     assert not _gains_energy(energies), np.diff(energies).max() / energies[0]
@@ -322,9 +323,9 @@ def test_zero_input_with_damping_never_gains_energy(flexible):
 )
 def test_passivity_check_catches_a_non_passive_controller(flexible, applied):
     """The check can fail: arm springs that push twice as hard as V's gradient, or whose
-    damping is negated, gain energy (by 0.3-0.9 % of the start's in one step, resp. 6x it;
-    with flexible joints the negated damping diverges: the motor chain's small inertia makes
-    the implicit step's M - h D indefinite)."""
+    damping is negated, gain energy (measured, largest one-step gain / S_0: 2.8e-3 rigid,
+    8.9e-3 flexible; negated damping: 5.8 rigid, and with flexible joints the simulation
+    diverges: the motor chain's small inertia makes the implicit step's M - h D indefinite)."""
     assert _gains_energy(_passivity_run(flexible, seconds=0.2, **applied))
 
 
