@@ -15,11 +15,17 @@ all steps that gain / S_0:
     implicitfast  0.5 ms    -1.1e-5, gain 0            +1.0e-3, gain 1.0e-2
     implicitfast  0.125 ms  -2.8e-6, gain 0            +2.5e-4, gain 9.1e-3
     implicit      (the same as implicitfast to 3 digits)
-    RK4, Euler    <= 0.5 ms diverge; 0.125 ms: -2.8e-6, gain 0; +2.6e-4, gain 9.0e-3
+    RK4           1, 0.5 ms diverge
+    RK4           0.25 ms   +3.3e-4, gain 4.7e-3       +1.2e-3, gain 3.3e-2
+    RK4           0.125 ms  -2.8e-6, gain 0            +2.6e-4, gain 9.0e-3
+    Euler         1, 0.5 ms diverge; 0.25 ms +2.5e-2, gain 0.15 (both); 0.125 ms as RK4
 
-Rigid joints: every step loses (at least 1.7e-6 S_0 at 1 ms). The link-hand column's gain does not
-shrink with the step: not discretisation error but no storage function (module of the
-controller, "Passivity")."""
+Rigid joints: every step loses (at least 1.7e-6 S_0 at 1 ms, implicitfast; RK4 diverges at
+1 ms there too: it and Euler take the springs' damping explicitly, the implicit integrators
+implicitly). With the springs' chain, only the explicit integrators near their stability
+limit (0.25 ms) gain: their discretisation error, gone at 0.125 ms. The link-hand column's
+gain does not shrink with the step: no discretisation error, no storage function either
+(control/two_arm_compliance.py, "Passivity")."""
 
 from __future__ import annotations
 
