@@ -50,8 +50,8 @@ V taken at the link hands H(q) is no storage of this controller: its rate differ
 d/dt [V(q) - V(θ)], which follows the oscillating joint deflection, and in the tests'
 scenario it gains ~1 % of its value in the first 0.2 s at any time step (what a test once
 allowed as "up to 0.2 % a step"; not the integrator's: with S no step of implicitfast at 1 ms
-gains, tests/test_two_arm_compliance.py). 004's [21] takes V at q̄(θ); its storage follows the
-same evaluation point, ours θ (above).
+gains, tests/test_two_arm_compliance.py). 004's eq. 5 evaluates V at q̄(θ); with our
+q̄(θ) ≈ θ (above) the storage takes it at θ.
 
 The torso: a :class:`JointReference` for ``"torso"`` sets the posture the nullspace term pulls
 the torso joints towards (the chest IMU's reading, interface/chest_imu.py); the torso is part
