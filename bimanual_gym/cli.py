@@ -47,14 +47,18 @@ def _check_env_id(env_id: str) -> None:
         raise CliError(f"unknown env {env_id!r}; available: {', '.join(bimanual_gym.env_ids())}")
 
 
-def _open_source(spec: str, args: argparse.Namespace | None = None):
-    """A channel source from ``--source``: a CSV / NPZ recording, ``lsl`` or ``gamepad``."""
+def _open_source(spec: str, args: argparse.Namespace | None, env):
+    """A channel source for ``env`` from ``--source``: a CSV / NPZ recording, a BVH file
+    (converted for the env's interface), ``lsl`` (the env's streams), ``gamepad`` or
+    ``spacemouse``."""
     from bimanual_gym import inputs
 
     kind, _, arg = spec.partition(":")
+    names = env.unwrapped.action_names
+    max_age = getattr(args, "max_age", inputs.source.DEFAULT_MAX_AGE_S)
+    if kind in ("csv", "npz", "bvh") and not arg:
+        raise CliError(f"--source {kind}: needs a file, e.g. {kind}:session.{kind}")
     if kind in ("csv", "npz"):
-        if not arg:
-            raise CliError(f"--source {kind}: needs a file, e.g. {kind}:session.{kind}")
         _require_file(
             Path(arg),
             f"--source {spec}",
@@ -63,20 +67,58 @@ def _open_source(spec: str, args: argparse.Namespace | None = None):
         )
         return inputs.RecordingSource(
             arg,
-            max_age_s=getattr(args, "max_age", inputs.source.DEFAULT_MAX_AGE_S),
+            max_age_s=max_age,
             raw_emg=getattr(args, "raw_emg", False),
             ignore_unknown=getattr(args, "ignore_unknown_columns", False),
         )
+    if kind == "bvh":
+        from bimanual_gym.inputs import bvh
+
+        _require_file(Path(arg), f"--source {spec}", "a BVH motion-capture file (docs/inputs.md)")
+        if bvh.converter_for(names) is None:
+            raise CliError(f"--source bvh: no BVH converter for {env.spec.id}; {_envs_with('bvh')}")
+        try:
+            motion = bvh.read_bvh(arg)
+            recording = bvh.bvh_recording(motion, names, unit_m=getattr(args, "bvh_unit", 0.01))
+        except ValueError as exc:
+            raise CliError(f"--source {spec}: {exc}") from None
+        return inputs.RecordingSource(recording, max_age_s=max_age)
     if kind == "lsl":
-        return inputs.LslSource(inputs.myo_streams(emg=arg or "raw"))
+        from bimanual_gym.inputs.lsl_sets import lsl_streams_for
+
+        streams = lsl_streams_for(names, arg)
+        if streams is None:
+            raise CliError(f"--source lsl: no LSL streams for {env.spec.id}; {_envs_with('lsl')}")
+        return inputs.LslSource(streams)
     if kind == "gamepad":
         return inputs.gamepad_source(int(arg or 0))
     if kind == "spacemouse":
         return inputs.spacemouse_source()
     raise CliError(
-        f"unknown source {spec!r}; sources: scripted, csv:FILE, npz:FILE, "
+        f"unknown source {spec!r}; sources: scripted, csv:FILE, npz:FILE, bvh:FILE, "
         "lsl[:raw|envelope], gamepad[:INDEX], spacemouse"
     )
+
+
+def _envs_with(kind: str) -> str:
+    """Which registered envs take a ``bvh`` or ``lsl`` source (they are chosen by the envs'
+    action channels)."""
+    import gymnasium as gym
+
+    import bimanual_gym
+    from bimanual_gym.inputs.bvh import converter_for
+    from bimanual_gym.inputs.lsl_sets import lsl_streams_for
+
+    def takes(names) -> bool:
+        return (converter_for(names) if kind == "bvh" else lsl_streams_for(names)) is not None
+
+    envs = []
+    for env_id in bimanual_gym.env_ids():
+        env = gym.make(env_id)
+        if takes(env.unwrapped.action_names):
+            envs.append(env_id)
+        env.close()
+    return f"envs with one: {', '.join(envs)}"
 
 
 def _collect_from_source(args: argparse.Namespace, env, source) -> int:
@@ -192,9 +234,10 @@ def _collect(args: argparse.Namespace) -> int:
         return _collect_scripted(args, env_kwargs)
     if args.workers != 1 or args.ray_address is not None or args.dataset is not None:
         raise CliError("--workers, --ray-address and --dataset are for --source scripted")
-    source = _open_source(args.source, args)
+    env = make_env(args.env, None, args.strategy, **env_kwargs)
+    source = _open_source(args.source, args, env)
     env = SessionRecorder(
-        make_env(args.env, None, args.strategy, **env_kwargs),
+        env,
         args.out,
         camera=args.camera,
         width=args.width,
@@ -476,9 +519,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--source",
         default="scripted",
         help="where the operator channels come from: scripted (the simulated "
-        "operator), csv:FILE / npz:FILE (a channel recording), lsl[:raw|envelope]"
-        " (Lab Streaming Layer Myo streams), gamepad[:INDEX], spacemouse; "
-        "see docs/inputs.md",
+        "operator), csv:FILE / npz:FILE (a channel recording), bvh:FILE (motion capture, "
+        "converted for the env's interface: the Kinect skeleton of ShelfBricks or the suit of "
+        "CapRemoval; --bvh-unit), lsl[:raw|envelope] (Lab Streaming Layer: the Myo streams, "
+        "raw or envelope EMG, of the armband envs; the suit's streams of CapRemoval), "
+        "gamepad[:INDEX], spacemouse; see docs/inputs.md",
+    )
+    p.add_argument(
+        "--bvh-unit", type=float, default=0.01, help="bvh source: metres per BVH unit (cm: 0.01)"
     )
     p.add_argument(
         "--seconds",

@@ -248,3 +248,117 @@ def test_missing_bones_and_frames_are_nan_and_named(tmp_path):
     assert "left/thumb_end (LeftHandThumb3)" in message
     assert "right/tip/pinky (RightHandPinky3/end or RightHandPinky1/end)" in message
     assert message.count(" (") == 2  # nothing else
+
+
+def _take(tmp_path, thumb_folded_after: int = 120, drop: tuple[str, ...] = ()):
+    """2.5 s at 60 Hz: hands open (0.5 s), then a left fist with the thumb folded while the
+    operator walks 12 cm forward (their hand with them), then the thumb straightened (frame
+    ``thumb_folded_after`` on) without moving. The right hand stays open."""
+    frames = []
+    for k in range(150):
+        forward_cm = 12.0 * min(max(k - 30, 0), 90) / 90
+        frame: dict = {"root": (0.0, 105.85, forward_cm)}
+        if k >= 30:
+            frame |= fist("Left", thumb_folded=k < thumb_folded_after)
+        frames.append(frame)
+    path = tmp_path / "take.bvh"
+    write_bvh(path, frames, drop)
+    return path
+
+
+def _column(env_id: str, name: str) -> int:
+    import gymnasium as gym
+
+    return list(gym.make(env_id).unwrapped.observation_names).index(name)
+
+
+def test_a_bvh_drives_cap_removal_through_collect_and_replays(tmp_path, capsys):
+    from bimanual_gym.cli import main
+    from bimanual_gym.demos.recording import episode_paths, load_episode, replay
+
+    out = tmp_path / "session"
+    command = ["collect", "--env", CAP, "--source", f"bvh:{_take(tmp_path)}", "--out", str(out)]
+    assert main([*command, "--episodes", "1"]) == 0
+    episode = load_episode(episode_paths(out)[0])
+    assert episode.steps == 150 and not episode["sensor_faults"].any()
+    obs = episode["observation"][1:]  # after each step
+    mode = obs[:, _column(CAP, "operator/left/mode")]
+    assert (mode[:29] == 0).all() and (mode[40:] == 1).all()  # linear base (thumb folded)
+    x = obs[:, _column(CAP, "a1/pose/x")]
+    assert x[-1] - x[29] > 0.05  # the A1 walked forward with the hand
+    assert (obs[:, _column(CAP, "operator/right/mode")] == 0).all()
+    recorded, replayed = replay(out, 0)
+    for key in ("qpos", "qvel", "observation"):
+        np.testing.assert_array_equal(recorded[key], replayed[key])
+
+
+def test_calibrated_thresholds_read_a_bvh_thumbs_up(tmp_path):
+    """The default thumb threshold (pitch >= 0.6 rad) never reads a real thumb straight as a
+    thumbs-up; thresholds calibrated from the take's own cued frames do (arm mode)."""
+    from bimanual_gym.cli import main
+    from bimanual_gym.demos.recording import episode_paths, load_episode
+    from bimanual_gym.demos.serialize import save_env_kwargs
+    from bimanual_gym.interface.mocap_gloves import MocapConfig
+    from bimanual_gym.interface.mocap_triggers import calibrate
+
+    path = _take(tmp_path, thumb_folded_after=90)
+    rec = suit_recording(read_bvh(path))
+    left = {
+        g: rec.values[:, mocap_layout().slice(f"left/{g}")]
+        for g in ("finger_distance", "thumb_euler")
+    }
+    thresholds = calibrate(
+        left["finger_distance"][:30],
+        left["finger_distance"][35:90],
+        left["thumb_euler"][35:90],
+        left["thumb_euler"][95:],
+    )
+    kwargs = save_env_kwargs(
+        tmp_path / "subject.json",
+        operator=MocapConfig(thresholds={"left": thresholds, "right": thresholds}),
+    )
+    modes = {}
+    for name, extra in (("default", []), ("calibrated", ["--env-kwargs", str(kwargs)])):
+        out = tmp_path / name
+        argv = ["collect", "--env", CAP, "--source", f"bvh:{path}", "--out", str(out), *extra]
+        assert main([*argv, "--episodes", "1"]) == 0
+        obs = load_episode(episode_paths(out)[0])["observation"][1:]
+        modes[name] = obs[:, _column(CAP, "operator/left/mode")]
+    assert (modes["default"][95:] == 1).all()  # still the base
+    assert (modes["calibrated"][40:89] == 1).all() and (modes["calibrated"][95:] == 3).all()
+
+
+def test_a_perception_neuron_bvh_drives_shelf_bricks_through_collect(tmp_path):
+    from bimanual_gym.cli import main
+    from bimanual_gym.demos.recording import episode_paths, load_episode
+
+    bent = {"LeftForeArm": (-90.0, 0.0, 0.0)}  # the forearm forward: every arm plane exists
+    path = tmp_path / "arm.bvh"
+    write_bvh(path, [bent] * 30)  # 0.5 s at 60 Hz: 15 Kinect frames
+    out = tmp_path / "shelf"
+    assert main(["collect", "--env", SHELF, "--source", f"bvh:{path}", "--out", str(out)]) == 0
+    episode = load_episode(episode_paths(out)[0])
+    assert episode.steps == 15 and not episode["sensor_faults"].any()
+
+
+def test_a_bvh_lacking_the_envs_bones_or_converter_is_a_one_line_error(tmp_path, capsys):
+    from bimanual_gym.cli import main
+
+    def error(argv) -> str:
+        assert main(argv) == 1
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("bimanual-gym: error: ") and "\n" not in err
+        return err
+
+    no_thumb = _take(tmp_path, drop=("LeftHandThumb3",))
+    out = tmp_path / "s"
+    err = error(["collect", "--env", CAP, "--source", f"bvh:{no_thumb}", "--out", str(out)])
+    assert f"--source bvh:{no_thumb}" in err and "left/thumb_end (LeftHandThumb3)" in err
+    write_bvh(tmp_path / "no_elbow.bvh", [{}], drop=("LeftForeArm",))
+    argv = ["collect", "--env", SHELF, "--source", f"bvh:{tmp_path / 'no_elbow.bvh'}"]
+    err = error([*argv, "--out", str(out)])
+    assert "ElbowLeft (LeftForeArm)" in err and "WristLeft (LeftHand)" in err
+    err = error(["collect", "--source", f"bvh:{no_thumb}", "--out", str(out)])
+    assert "no BVH converter for bimanual_gym/BoxPickPlace-v0" in err
+    assert f"envs with one: {CAP}, {SHELF}" in err
+    assert not out.exists()
