@@ -89,7 +89,7 @@ def _open_source(spec: str, args: argparse.Namespace | None, env):
         streams = lsl_streams_for(names, arg)
         if streams is None:
             raise CliError(f"--source lsl: no LSL streams for {env.spec.id}; {_envs_with('lsl')}")
-        return inputs.LslSource(streams)
+        return inputs.LslSource(streams, env.unwrapped.interface.layout)
     if kind == "gamepad":
         return inputs.gamepad_source(int(arg or 0))
     if kind == "spacemouse":

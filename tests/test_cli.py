@@ -79,3 +79,56 @@ def test_every_option_has_a_help_text_and_shows_its_default():
                 )
             elif action.required:
                 assert "(default:" not in action.help, f"{name} {action.dest}: required"
+
+
+def test_collect_from_lsl_opens_the_streams_of_the_envs_interface(
+    pylsl, tmp_path, monkeypatch, capsys
+):
+    """CapRemoval's ``--source lsl`` is the suit's streams (on the loopback: each read first
+    pushes a sample, no threads), which drive the A1; an env no stream set covers is refused
+    naming those that have one."""
+    import gymnasium as gym
+    import numpy as np
+
+    from bimanual_gym import inputs
+    from bimanual_gym.demos.recording import episode_paths, load_episode
+    from bimanual_gym.inputs.mocap import mocap_streams
+
+    cap = "bimanual_gym/CapRemoval-v0"
+    u = gym.make(cap).unwrapped
+    streams = mocap_streams()
+    outlets = {
+        s.name: pylsl.StreamOutlet(
+            pylsl.StreamInfo(s.name, s.type, len(s.channels), 60.0, pylsl.cf_double64, s.name)
+        )
+        for s in streams
+    }
+    index = {n: i for i, n in enumerate(u.action_names)}
+    identity = np.array([1.0, 0.0, 0.0, 0.0])
+
+    def push(t: float) -> None:  # the left hand closed, moving forward: the A1 walks
+        poses = {"left": (np.array([0.25 + min(0.1, 0.2 * t), 0.2, 1.0]), identity)}
+        poses["right"] = (np.array([0.25, -0.2, 1.0]), identity)
+        triggers = {"left": (True, False, True), "right": (False, False, False)}
+        action = u.interface.channels(poses, triggers, identity)
+        for s in streams:
+            outlets[s.name].push_sample(action[[index[c] for c in s.channels]].tolist())
+
+    read = inputs.LslSource.read
+    monkeypatch.setattr(inputs.LslSource, "read", lambda self, t=0.0: (push(t), read(self, t))[1])
+    out = tmp_path / "live"
+    argv = ["collect", "--env", cap, "--source", "lsl", "--seconds", "1.5", "--out", str(out)]
+    assert main([*argv, "--episodes", "1"]) == 0
+    obs = load_episode(episode_paths(out)[0])["observation"][1:]
+    names = list(u.observation_names)
+    assert (obs[-30:, names.index("operator/left/mode")] == 1).all()  # linear base
+    x = obs[:, names.index("a1/pose/x")]
+    assert x[-1] - x[0] > 0.05
+    capsys.readouterr()
+    bad = ["collect", "--env", "bimanual_gym/BinCarry-v0", "--source", "lsl", "--out", str(out)]
+    assert main(bad) == 1
+    envs = ", ".join(f"bimanual_gym/{e}-v0" for e in ("BoxPickPlace", "BoxRotate", "BoxTilt"))
+    expected = f"no LSL streams for bimanual_gym/BinCarry-v0; envs with one: {envs}, {cap}"
+    assert expected in _error(capsys)
+    assert main(["collect", "--env", cap, "--source", "lsl:raw", "--out", str(out)]) == 1
+    assert "the Perception Neuron suit streams take no option" in _error(capsys)
