@@ -76,7 +76,8 @@ def _open_source(spec: str, args: argparse.Namespace | None, env):
 
         _require_file(Path(arg), f"--source {spec}", "a BVH motion-capture file (docs/inputs.md)")
         if bvh.converter_for(names) is None:
-            raise CliError(f"--source bvh: no BVH converter for {env.spec.id}; {_envs_with('bvh')}")
+            envs = _envs_taking(bvh.converter_for)
+            raise CliError(f"--source bvh: no BVH converter for {env.spec.id}; {envs}")
         try:
             motion = bvh.read_bvh(arg)
             recording = bvh.bvh_recording(motion, names, unit_m=getattr(args, "bvh_unit", 0.01))
@@ -88,7 +89,8 @@ def _open_source(spec: str, args: argparse.Namespace | None, env):
 
         streams = lsl_streams_for(names, arg)
         if streams is None:
-            raise CliError(f"--source lsl: no LSL streams for {env.spec.id}; {_envs_with('lsl')}")
+            envs = _envs_taking(lsl_streams_for)
+            raise CliError(f"--source lsl: no LSL streams for {env.spec.id}; {envs}")
         return inputs.LslSource(streams, env.unwrapped.interface.layout)
     if kind == "gamepad":
         return inputs.gamepad_source(int(arg or 0))
@@ -100,22 +102,17 @@ def _open_source(spec: str, args: argparse.Namespace | None, env):
     )
 
 
-def _envs_with(kind: str) -> str:
-    """Which registered envs take a ``bvh`` or ``lsl`` source (they are chosen by the envs'
-    action channels)."""
+def _envs_taking(chooser) -> str:
+    """The registered envs for whose action channels ``chooser`` (the BVH converter or the
+    LSL streams, chosen by the channels) finds something."""
     import gymnasium as gym
 
     import bimanual_gym
-    from bimanual_gym.inputs.bvh import converter_for
-    from bimanual_gym.inputs.lsl_sets import lsl_streams_for
-
-    def takes(names) -> bool:
-        return (converter_for(names) if kind == "bvh" else lsl_streams_for(names)) is not None
 
     envs = []
     for env_id in bimanual_gym.env_ids():
         env = gym.make(env_id)
-        if takes(env.unwrapped.action_names):
+        if chooser(env.unwrapped.action_names) is not None:
             envs.append(env_id)
         env.close()
     return f"envs with one: {', '.join(envs)}"
