@@ -362,3 +362,15 @@ def test_a_bvh_lacking_the_envs_bones_or_converter_is_a_one_line_error(tmp_path,
     assert "no BVH converter for bimanual_gym/BoxPickPlace-v0" in err
     assert f"envs with one: {CAP}, {SHELF}" in err
     assert not out.exists()
+
+
+def test_the_converter_command_writes_the_suits_channels(tmp_path):
+    from bimanual_gym.inputs.bvh import main
+    from bimanual_gym.inputs.recording import read_channels
+
+    path = _take(tmp_path)
+    main([str(path), str(tmp_path / "suit.csv"), "--env", CAP])
+    written = read_channels(tmp_path / "suit.csv", mocap_layout().names)
+    expected = suit_recording(read_bvh(path))
+    np.testing.assert_array_equal(written.values, expected.values)
+    np.testing.assert_array_equal(written.time, expected.time)
