@@ -555,7 +555,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-age",
         type=float,
         default=DEFAULT_MAX_AGE_S,
-        help="csv/npz source: a channel's sample older than this [s] is missing (0 passes "
+        help="csv/npz/bvh source: a channel's sample older than this [s] is missing (0 passes "
         "every missing cell on as a dropout)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the first new episode")
