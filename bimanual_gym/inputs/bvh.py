@@ -3,10 +3,11 @@
 
 A BVH file holds a joint hierarchy (offsets, rotation channels) and its motion; forward
 kinematics (:func:`joint_transforms`) gives every joint's world rotation and position per frame.
-A position channel is the joint's translation in its parent's frame on that axis (it replaces
-the OFFSET's component, which is its rest value: Blender's importer reads it so, and Axis
-Neuron's "with displacement" export writes every joint that way); End Sites are joints named
-``<parent>/end`` with their parent's rotation.
+A position channel is the joint's translation in its parent's frame on that axis: it replaces
+the OFFSET's component, which is its rest value, as Blender's importer reads it (a root with a
+zero OFFSET, the usual case, reads the same either way; Axis Neuron's export "with
+displacement" gives every bone position channels beside non-zero OFFSETs). End Sites are
+joints named ``<parent>/end`` with their parent's rotation.
 
 * :func:`kinect_recording` maps the BVH joints named in ``joint_map`` (first name found per
   Kinect joint; the default covers the CMU / Motion Builder and Perception Neuron names:
@@ -51,7 +52,7 @@ from bimanual_gym.interface.mocap_triggers import FINGERS
 DEFAULT_JOINT_MAP: dict[str, tuple[str, ...]] = {
     "SpineBase": ("Hips",),
     "SpineMid": ("Spine", "Spine1"),
-    "SpineShoulder": ("Spine2", "Spine1", "Chest"),
+    "SpineShoulder": ("Spine3", "Spine2", "Spine1", "Chest"),
     "Neck": ("Neck",),
     "Head": ("Head",),
     "ShoulderLeft": ("LeftArm", "LeftShoulder"),
