@@ -330,7 +330,7 @@ def test_calibrated_thresholds_read_a_bvh_thumbs_up(tmp_path):
 
 def test_a_perception_neuron_bvh_drives_shelf_bricks_through_collect(tmp_path):
     from bimanual_gym.cli import main
-    from bimanual_gym.demos.recording import episode_paths, load_episode
+    from bimanual_gym.demos.recording import episode_paths, load_episode, replay
 
     bent = {"LeftForeArm": (-90.0, 0.0, 0.0)}  # the forearm forward: every arm plane exists
     path = tmp_path / "arm.bvh"
@@ -339,6 +339,8 @@ def test_a_perception_neuron_bvh_drives_shelf_bricks_through_collect(tmp_path):
     assert main(["collect", "--env", SHELF, "--source", f"bvh:{path}", "--out", str(out)]) == 0
     episode = load_episode(episode_paths(out)[0])
     assert episode.steps == 15 and not episode["sensor_faults"].any()
+    recorded, replayed = replay(out, 0)
+    np.testing.assert_array_equal(recorded["observation"], replayed["observation"])
 
 
 def test_a_bvh_lacking_the_envs_bones_or_converter_is_a_one_line_error(tmp_path, capsys):
