@@ -488,6 +488,15 @@ def runner_arguments(parser: argparse.ArgumentParser) -> None:
     add_arguments(parser)
 
 
+def _strategies_help() -> str:
+    """Every registered family's strategies, the default first: ``box: dual-arm, single-arm;
+    ...`` (the families register on importing the package)."""
+    import bimanual_gym  # noqa: F401
+    from bimanual_gym.envs.registry import families
+
+    return "; ".join(f"{f.name}: {', '.join(s.name for s in f.strategies)}" for f in families())
+
+
 def build_parser() -> argparse.ArgumentParser:
     from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S
 
@@ -509,8 +518,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--strategy",
         default=None,
-        help="armband tasks: dual-arm or single-arm (000 §III); haptic-device tasks: "
-        "assisted or unassisted (003 §IV-C); none: the env's default (dual-arm, assisted)",
+        help=f"the simulated operator's strategy, per task family ({_strategies_help()}); "
+        "none: the env's family's first",
     )
     p.add_argument(
         "--source",
