@@ -1,0 +1,345 @@
+"""MediaPipe pose and hand landmarks → the Kinect v2 channels of 001's env (``ShelfBricks-v0``).
+
+A webcam and MediaPipe (Holistic: Pose's 33 landmarks and both hands' 21; the live source is
+:mod:`bimanual_gym.inputs.webcam`) stand in for 001's Kinect: this module turns one tracker
+result, a :class:`LandmarkFrame`, into the env's action (:func:`kinect_channels`), and a
+sequence of them into a recording (:func:`kinect_recording`). It imports no MediaPipe: recorded
+landmarks map the same way.
+
+**Frames.** Pose's *world* landmarks are metres with the origin between the hips, axes those of
+the image: x to the image's right, y down, z away from the camera. Kinect's camera frame has x
+to the sensor's left, y up, z towards the person (:mod:`bimanual_gym.interface.kinect.skeleton`):
+the same camera looking the same way, turned half a turn about its optical axis, so
+``p_kinect = diag(−1, −1, 1) p_world + hips_m``. MediaPipe gives no distance to the camera; the
+hips' centre is placed at ``PoseMapping.hips_m`` (default 2 m in front of the sensor at its
+height: 001 §2 "about 2 meters"). The person's walking about is therefore not in the channels
+(001's interface reads angles between the body's own vectors, which do not depend on it).
+MediaPipe's left is the person's own left in an unmirrored image, as Kinect's is; a mirrored
+camera is flipped back by the source (``WebcamSource(mirror=True)``).
+
+**Joints** (Pose indices: 0 nose, 7/8 ears, 11/12 shoulders, 13/14 elbows, 15/16 wrists,
+17/18 pinky, 19/20 index and 21/22 thumb knuckles, 23/24 hips, 25/26 knees, 27/28 ankles,
+31/32 foot index; first index the person's left):
+
+* Shoulder, Elbow, Wrist, Hip, Knee, Ankle: the landmark of the same name; Foot: the foot index.
+* Rules where Pose has no such joint, each a position *we* define, so at best *inferred*:
+  SpineBase the hips' midpoint, SpineShoulder the shoulders', SpineMid 0.6 of the way from
+  SpineBase to SpineShoulder (Kinect's sits at the lower ribs, above the trunk's middle: 0.6
+  puts it within 2 cm of :mod:`~bimanual_gym.interface.kinect.body`'s torso), Head the ears'
+  midpoint (the head's centre), Neck the midpoint of SpineShoulder and Head;
+  Hand (Kinect's hand centre, where the fingers begin) the midpoint of the index and pinky
+  knuckles (17/19, 18/20).
+* HandTip and Thumb (Kinect: the tip of the hand, the tip of the thumb) come from the hand's
+  landmarks when MediaPipe found that hand: the middle finger's tip (12) and the thumb's tip (4).
+  Hand landmarks are image coordinates (x, y in pixels, z relative depth at x's scale, origin
+  anywhere); they are placed in the body's frame at the pose's wrist, scaled by the least-squares
+  factor that fits their wrist → index and pinky knuckles (5, 17) and thumb knuckle (2) to the
+  pose's (19, 17, 21 and their right counterparts). Both frames have the image's axes, so no
+  rotation is fitted (four noisy points would turn a rotation's error into the thumb's).
+  Without the hand: HandTip is *not tracked* (Pose has no finger tip; 001's interface then
+  recognises no gesture and holds the stiffness) and Thumb is the pose's thumb knuckle,
+  *inferred* (Kinect's Thumb is the tip: the forearm-thumb plane of 001 Fig. 4 tilts by the
+  knuckle's offset, and the wrist angles φ5…φ7 with it).
+
+**Tracking states** from Pose's visibility v (the likelihood that the landmark is visible, not
+occluded): *tracked* v ≥ ``tracked_visibility`` (0.8, ours), *inferred* v ≥
+``inferred_visibility`` (0.5: MediaPipe's own drawing threshold, ``drawing_utils``), else *not
+tracked* with its position NaN (a source never invents data; the interface holds over and
+reports it, README "Bad input"). A joint built from several landmarks takes the worst of their
+states, and a rule's joint (second bullet) at most *inferred*; HandTip and Thumb from the hand
+take the states of the pose points they were placed by. No person: every joint not tracked,
+both hands NOT_TRACKED.
+
+**Hand states** (Kinect's ``HandState``) from the hand's landmarks: each finger (index, middle,
+ring, pinky) is *straight* when its tip's distance from its knuckle (MCP) is at least
+``straight_ratio`` (0.8) of the finger's length along its joints, *curled* at most
+``curled_ratio`` (0.5, ours both: ≈ 1 for an open hand, 0.3-0.45 in a fist). All four straight:
+OPEN; all four curled: CLOSED (a raised thumb does not change it: Kinect reports a thumb-up
+over a fist as closed); index and middle straight, ring and pinky curled: LASSO (Kinect's
+two-finger pointing); anything else UNKNOWN. No hand landmarks: UNKNOWN while the wrist is seen
+(the gesture then comes from the hand joints alone, as for a BVH recording), NOT_TRACKED when
+it is not.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bimanual_gym.inputs.recording import ChannelRecording
+from bimanual_gym.interface.kinect.skeleton import (
+    JOINT_INDEX,
+    JOINTS,
+    HandState,
+    TrackingState,
+    kinect_layout,
+)
+
+# MediaPipe Pose's 33 landmarks, in its order (PoseLandmark).
+POSE_LANDMARKS = (
+    "nose",
+    "left_eye_inner",
+    "left_eye",
+    "left_eye_outer",
+    "right_eye_inner",
+    "right_eye",
+    "right_eye_outer",
+    "left_ear",
+    "right_ear",
+    "mouth_left",
+    "mouth_right",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_pinky",
+    "right_pinky",
+    "left_index",
+    "right_index",
+    "left_thumb",
+    "right_thumb",
+    "left_hip",
+    "right_hip",
+    "left_knee",
+    "right_knee",
+    "left_ankle",
+    "right_ankle",
+    "left_heel",
+    "right_heel",
+    "left_foot_index",
+    "right_foot_index",
+)
+POSE_INDEX = {name: i for i, name in enumerate(POSE_LANDMARKS)}
+# MediaPipe Hands' 21 landmarks, in its order (HandLandmark).
+HAND_LANDMARKS = (
+    "wrist",
+    "thumb_cmc",
+    "thumb_mcp",
+    "thumb_ip",
+    "thumb_tip",
+    "index_finger_mcp",
+    "index_finger_pip",
+    "index_finger_dip",
+    "index_finger_tip",
+    "middle_finger_mcp",
+    "middle_finger_pip",
+    "middle_finger_dip",
+    "middle_finger_tip",
+    "ring_finger_mcp",
+    "ring_finger_pip",
+    "ring_finger_dip",
+    "ring_finger_tip",
+    "pinky_mcp",
+    "pinky_pip",
+    "pinky_dip",
+    "pinky_tip",
+)
+HAND_INDEX = {name: i for i, name in enumerate(HAND_LANDMARKS)}
+FINGERS = ("index_finger", "middle_finger", "ring_finger", "pinky")
+SIDES = ("left", "right")
+
+# MediaPipe's frame (x image right, y image down, z away) → Kinect's (x sensor's left, y up, z
+# towards the person): a half turn about the optical axis.
+WORLD_TO_KINECT = np.diag([-1.0, -1.0, 1.0])
+# Hand landmark ↔ the pose landmark at the same place (the hand's placement, module docstring).
+HAND_TO_POSE = (("index_finger_mcp", "index"), ("pinky_mcp", "pinky"), ("thumb_mcp", "thumb"))
+
+# SpineMid's place from SpineBase to SpineShoulder (module docstring).
+SPINE_MID_FRACTION = 0.6
+# Kinect joints taken from one pose landmark of the same side ("{side}" is left or right).
+_DIRECT = {
+    "Shoulder": "shoulder",
+    "Elbow": "elbow",
+    "Wrist": "wrist",
+    "Hip": "hip",
+    "Knee": "knee",
+    "Ankle": "ankle",
+    "Foot": "foot_index",
+}
+
+
+@dataclass(frozen=True)
+class LandmarkFrame:
+    """One tracker result (module docstring for the frames).
+
+    ``pose_m``: Pose's 33 world landmarks (33, 3) [m] in MediaPipe's frame, None when no person
+    was found; ``visibility`` (33,) in [0, 1]; ``hands``: per side of the person (``"left"``,
+    ``"right"``) the 21 hand landmarks (21, 3) in image units (x, y pixels, z at x's scale), or
+    None where the hand was not found."""
+
+    pose_m: np.ndarray | None
+    visibility: np.ndarray | None = None
+    hands: Mapping[str, np.ndarray | None] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.pose_m is not None:
+            pose = np.asarray(self.pose_m, dtype=float)
+            vis = None if self.visibility is None else np.asarray(self.visibility, dtype=float)
+            if pose.shape != (len(POSE_LANDMARKS), 3):
+                raise ValueError(f"pose_m must have shape (33, 3), got {pose.shape}")
+            if vis is None or vis.shape != (len(POSE_LANDMARKS),):
+                raise ValueError("visibility must have shape (33,) when pose_m is given")
+            object.__setattr__(self, "pose_m", pose)
+            object.__setattr__(self, "visibility", vis)
+        unknown = sorted(set(self.hands) - set(SIDES))
+        if unknown:
+            raise KeyError(f"hands: unknown sides {unknown}; sides: {SIDES}")
+        hands = {}
+        for side, points in self.hands.items():
+            if points is not None:
+                points = np.asarray(points, dtype=float)
+                if points.shape != (len(HAND_LANDMARKS), 3):
+                    raise ValueError(f"hands[{side!r}] must have shape (21, 3), got {points.shape}")
+            hands[side] = points
+        object.__setattr__(self, "hands", hands)
+
+
+@dataclass(frozen=True)
+class PoseMapping:
+    """The mapping's parameters (module docstring)."""
+
+    hips_m: tuple[float, float, float] = (0.0, 0.0, 2.0)  # hips' centre, Kinect camera frame
+    tracked_visibility: float = 0.8
+    inferred_visibility: float = 0.5
+    straight_ratio: float = 0.8
+    curled_ratio: float = 0.5
+
+    def __post_init__(self) -> None:
+        if len(self.hips_m) != 3 or not all(math.isfinite(v) for v in self.hips_m):
+            raise ValueError(f"PoseMapping.hips_m: three finite metres, got {self.hips_m!r}")
+        if not 0.0 < self.inferred_visibility <= self.tracked_visibility <= 1.0:
+            raise ValueError("PoseMapping: need 0 < inferred_visibility <= tracked_visibility <= 1")
+        if not 0.0 < self.curled_ratio < self.straight_ratio <= 1.0:
+            raise ValueError("PoseMapping: need 0 < curled_ratio < straight_ratio <= 1")
+
+
+def tracking_states(visibility: np.ndarray, mapping: PoseMapping) -> np.ndarray:
+    """Kinect tracking states (int) of Pose visibilities (module docstring's thresholds)."""
+    v = np.nan_to_num(np.asarray(visibility, dtype=float), nan=0.0)
+    states = np.full(v.shape, int(TrackingState.NOT_TRACKED))
+    states[v >= mapping.inferred_visibility] = TrackingState.INFERRED
+    states[v >= mapping.tracked_visibility] = TrackingState.TRACKED
+    return states
+
+
+def hand_state(hand: np.ndarray, mapping: PoseMapping) -> HandState:
+    """Kinect's hand state of 21 hand landmarks (module docstring's finger rule)."""
+    straight, curled = [], []
+    for finger in FINGERS:
+        chain = hand[[HAND_INDEX[f"{finger}_{n}"] for n in ("mcp", "pip", "dip", "tip")]]
+        along = float(np.sqrt((np.diff(chain, axis=0) ** 2).sum(axis=1)).sum())
+        ratio = float(np.linalg.norm(chain[-1] - chain[0])) / along if along > 0.0 else 0.0
+        straight.append(ratio >= mapping.straight_ratio)
+        curled.append(ratio <= mapping.curled_ratio)
+    if all(straight):
+        return HandState.OPEN
+    if all(curled):
+        return HandState.CLOSED
+    if straight[0] and straight[1] and curled[2] and curled[3]:
+        return HandState.LASSO
+    return HandState.UNKNOWN
+
+
+def _place_hand(hand: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+    """The hand landmarks (21, 3) in the pose's frame [m]: at the pose's wrist (``anchors[0]``),
+    scaled by the least-squares factor fitting the hand's knuckles (index, pinky, thumb) to
+    ``anchors[1:]`` (module docstring)."""
+    rel = hand - hand[HAND_INDEX["wrist"]]
+    h = rel[[HAND_INDEX[name] for name, _ in HAND_TO_POSE]]
+    p = anchors[1:] - anchors[0]
+    scale = float((h * p).sum()) / float((h * h).sum())
+    return anchors[0] + scale * rel
+
+
+def kinect_channels(frame: LandmarkFrame, mapping: PoseMapping | None = None) -> np.ndarray:
+    """The env's Kinect channels (``kinect_layout().names`` order) of one tracker result."""
+    mapping = mapping if mapping is not None else PoseMapping()
+    layout = kinect_layout()
+    out = np.full(layout.size, np.nan)
+    pos = out[: 3 * len(JOINTS)].reshape(len(JOINTS), 3)  # a view
+    state = np.full(len(JOINTS), int(TrackingState.NOT_TRACKED))
+    hand_states = {side: HandState.NOT_TRACKED for side in SIDES}
+    if frame.pose_m is not None:
+        world = frame.pose_m @ WORLD_TO_KINECT.T + np.asarray(mapping.hips_m)
+        seen = tracking_states(frame.visibility, mapping)
+        seen[~np.isfinite(world).all(axis=1)] = TrackingState.NOT_TRACKED
+
+        def joint(name: str, landmarks: Sequence[str], ceiling: int = TrackingState.TRACKED):
+            idx = [POSE_INDEX[n] for n in landmarks]
+            k = JOINT_INDEX[name]
+            pos[k] = world[idx].mean(axis=0)
+            state[k] = min(int(seen[idx].min()), int(ceiling))
+
+        inferred = TrackingState.INFERRED
+        for side in SIDES:
+            kin = side.capitalize()
+            for joint_name, landmark in _DIRECT.items():
+                joint(f"{joint_name}{kin}", [f"{side}_{landmark}"])
+            joint(f"Hand{kin}", [f"{side}_index", f"{side}_pinky"], inferred)
+            joint(f"Thumb{kin}", [f"{side}_thumb"], inferred)
+        joint("SpineBase", ["left_hip", "right_hip"], inferred)
+        joint("SpineShoulder", ["left_shoulder", "right_shoulder"], inferred)
+        joint("Head", ["left_ear", "right_ear"], inferred)
+        for name, a, b, w in (
+            ("SpineMid", "SpineBase", "SpineShoulder", SPINE_MID_FRACTION),
+            ("Neck", "SpineShoulder", "Head", 0.5),
+        ):
+            ia, ib = JOINT_INDEX[a], JOINT_INDEX[b]
+            pos[JOINT_INDEX[name]] = pos[ia] + w * (pos[ib] - pos[ia])
+            state[JOINT_INDEX[name]] = min(state[ia], state[ib])
+        for side in SIDES:
+            _hand_joints(side, frame, world, seen, pos, state, hand_states, mapping)
+    pos[state == TrackingState.NOT_TRACKED] = np.nan
+    out[layout.slice("kinect/tracking")] = state
+    for side in SIDES:
+        out[layout.slice(f"kinect/hand_state/{side}")] = float(hand_states[side])
+    return out
+
+
+def _hand_joints(side, frame, world, seen, pos, state, hand_states, mapping) -> None:
+    """HandTip, Thumb and the hand state of one side (module docstring)."""
+    kin = side.capitalize()
+    tip, thumb = JOINT_INDEX[f"HandTip{kin}"], JOINT_INDEX[f"Thumb{kin}"]
+    state[tip] = TrackingState.NOT_TRACKED
+    anchors_idx = [POSE_INDEX[f"{side}_{p}"] for p in ("wrist", *(p for _, p in HAND_TO_POSE))]
+    anchor_state = int(seen[anchors_idx].min())
+    wrist_seen = seen[anchors_idx[0]] != TrackingState.NOT_TRACKED
+    hand = frame.hands.get(side)
+    if hand is None or not np.isfinite(hand).all() or anchor_state == TrackingState.NOT_TRACKED:
+        hand_states[side] = HandState.UNKNOWN if wrist_seen else HandState.NOT_TRACKED
+        return
+    # The hand's image axes are the pose's world axes: turned into Kinect's alike.
+    placed = _place_hand(hand @ WORLD_TO_KINECT.T, world[anchors_idx])
+    pos[tip] = placed[HAND_INDEX["middle_finger_tip"]]
+    pos[thumb] = placed[HAND_INDEX["thumb_tip"]]
+    state[tip] = state[thumb] = anchor_state
+    hand_states[side] = hand_state(hand, mapping)
+
+
+def kinect_recording(
+    time_s: Sequence[float], frames: Sequence[LandmarkFrame], mapping: PoseMapping | None = None
+) -> ChannelRecording:
+    """Recorded landmarks (one :class:`LandmarkFrame` per capture time [s]) as a recording of
+    the env's Kinect channels: write it with ``write_channels`` and drive the env with
+    ``--source csv:FILE`` (or :class:`~bimanual_gym.inputs.recording.RecordingSource`)."""
+    if len(time_s) != len(frames):
+        raise ValueError(f"{len(time_s)} times for {len(frames)} frames")
+    values = np.array([kinect_channels(f, mapping) for f in frames])
+    return ChannelRecording(np.asarray(time_s, dtype=float), values, kinect_layout().names)
+
+
+__all__ = [
+    "HAND_LANDMARKS",
+    "POSE_LANDMARKS",
+    "LandmarkFrame",
+    "PoseMapping",
+    "hand_state",
+    "kinect_channels",
+    "kinect_recording",
+    "tracking_states",
+]
