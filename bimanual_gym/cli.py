@@ -73,6 +73,10 @@ def _open_source(spec: str, args: argparse.Namespace | None = None):
         return inputs.gamepad_source(int(arg or 0))
     if kind == "spacemouse":
         return inputs.spacemouse_source()
+    if kind == "webcam":  # MediaPipe on an OpenCV camera: ShelfBricks' Kinect channels
+        from bimanual_gym.inputs.webcam import webcam_source
+
+        return webcam_source(int(arg or 0))
     raise CliError(
         f"unknown source {spec!r}; sources: scripted, csv:FILE, npz:FILE, "
         "lsl[:raw|envelope], gamepad[:INDEX], spacemouse"
