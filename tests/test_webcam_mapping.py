@@ -16,6 +16,7 @@ import pytest
 import bimanual_gym  # noqa: F401  (registers the envs)
 from bimanual_gym.inputs.mediapipe_pose import (
     HAND_INDEX,
+    JOINT_RULES,
     POSE_INDEX,
     WORLD_TO_KINECT,
     LandmarkFrame,
@@ -144,6 +145,16 @@ def _joint(channels, name):
 
 def _tracking(channels, name):
     return channels[LAYOUT.slice("kinect/tracking")][JOINT_INDEX[name]]
+
+
+def test_every_kinect_joint_has_a_rule_of_real_landmarks():
+    assert sorted(JOINT_RULES) == sorted(JOINTS)
+    for joint, rule in JOINT_RULES.items():
+        assert all(name in POSE_INDEX for name in rule.landmarks), joint
+        assert rule.hand is None or rule.hand in HAND_INDEX, joint
+        assert rule.between is None or list(JOINT_RULES).index(joint) > max(
+            list(JOINT_RULES).index(j) for j in rule.between
+        ), joint  # built after the joints it is built on
 
 
 def test_axes_units_and_visibility_thresholds_by_hand():

@@ -260,3 +260,27 @@ def test_opencv_reads_rgb_images_and_names_a_missing_camera(tmp_path):
     camera.close()
     with pytest.raises(DeviceNotFoundError, match="video"):
         OpenCvCamera(str(tmp_path / "no_such_camera.avi")).open()
+
+
+def test_a_webcam_session_records_and_replays_bit_for_bit(tmp_path):
+    from bimanual_gym.demos.recording import SessionRecorder, replay
+
+    frames, clock = _frames(12), FakeClock()
+
+    class Ticking(FakeCamera):
+        def read(self):
+            self.clock.now += 0.1  # 0.1 s between images: a third missing one is a dropout
+            return super().read()
+
+    camera = Ticking(12, clock, gaps={5, 6, 7})
+    source = WebcamSource(camera, FakeTracker(frames), background=False, clock=clock)
+    env = SessionRecorder(gym.make("bimanual_gym/ShelfBricks-v0"), tmp_path / "session")
+    result = drive(env, source, seconds=12 / 30, seed=3, realtime=False)
+    env.end_episode()
+    env.close()
+    source.close()
+    # Images 5 and 6 missing: image 4 held (0.1, 0.2 s old); at 7 it is 0.3 s old: all NaN.
+    assert np.isnan(result.actions).all(axis=1).tolist() == [k == 7 for k in range(12)]
+    recorded, replayed = replay(tmp_path / "session", 0)
+    np.testing.assert_array_equal(replayed["qpos"], recorded["qpos"])
+    np.testing.assert_array_equal(replayed["observation"], recorded["observation"])

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from bimanual_gym.inputs.gamepad import GAMEPAD_AXES, GAMEPAD_BUTTONS, gamepad_mapping
 from bimanual_gym.inputs.lsl import myo_streams
+from bimanual_gym.inputs.mediapipe_pose import joint_rules_table
 from bimanual_gym.inputs.recording import TIME_COLUMN
 from bimanual_gym.inputs.spacemouse import SPACEMOUSE_AXES, SPACEMOUSE_BUTTONS, spacemouse_mapping
 from bimanual_gym.interface.myo_armbands import myo_layout
@@ -75,6 +76,7 @@ GENERATED: dict[str, Callable[[], str]] = {
     "spacemouse-inputs": lambda: _inputs_table(SPACEMOUSE_AXES, SPACEMOUSE_BUTTONS),
     "spacemouse-mapping": lambda: spacemouse_mapping().markdown_table(),
     "recording-header": recording_header,
+    "webcam-joints": joint_rules_table,
 }
 
 

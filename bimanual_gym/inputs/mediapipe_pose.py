@@ -149,18 +149,77 @@ WORLD_TO_KINECT = np.diag([-1.0, -1.0, 1.0])
 # Hand landmark ↔ the pose landmark at the same place (the hand's placement, module docstring).
 HAND_TO_POSE = (("index_finger_mcp", "index"), ("pinky_mcp", "pinky"), ("thumb_mcp", "thumb"))
 
+
+@dataclass(frozen=True)
+class JointRule:
+    """Where one Kinect joint comes from (module docstring): the mean of Pose ``landmarks``, or
+    the point ``fraction`` of the way from joint ``between[0]`` to ``between[1]``; ``hand``:
+    the hand landmark that replaces it when the hand was found; ``best``: the best tracking
+    state of the pose-built position (a rule's joint is only ever inferred; a hand-placed one
+    has the state of the pose points that placed it)."""
+
+    landmarks: tuple[str, ...] = ()
+    between: tuple[str, str] | None = None
+    fraction: float = 0.5
+    hand: str | None = None
+    best: TrackingState = TrackingState.TRACKED
+
+
+_INFERRED = TrackingState.INFERRED
 # SpineMid's place from SpineBase to SpineShoulder (module docstring).
 SPINE_MID_FRACTION = 0.6
-# Kinect joints taken from one pose landmark of the same side ("{side}" is left or right).
-_DIRECT = {
-    "Shoulder": "shoulder",
-    "Elbow": "elbow",
-    "Wrist": "wrist",
-    "Hip": "hip",
-    "Knee": "knee",
-    "Ankle": "ankle",
-    "Foot": "foot_index",
-}
+
+
+def _joint_rules() -> dict[str, JointRule]:
+    """Every Kinect joint's rule, in an order where a joint comes after those it is built on."""
+    rules: dict[str, JointRule] = {
+        "SpineBase": JointRule(("left_hip", "right_hip"), best=_INFERRED),
+        "SpineShoulder": JointRule(("left_shoulder", "right_shoulder"), best=_INFERRED),
+        "Head": JointRule(("left_ear", "right_ear"), best=_INFERRED),
+        "SpineMid": JointRule(
+            between=("SpineBase", "SpineShoulder"), fraction=SPINE_MID_FRACTION, best=_INFERRED
+        ),
+        "Neck": JointRule(between=("SpineShoulder", "Head"), best=_INFERRED),
+    }
+    for side in SIDES:
+        kin = side.capitalize()
+        for joint, landmark in (
+            ("Shoulder", "shoulder"),
+            ("Elbow", "elbow"),
+            ("Wrist", "wrist"),
+            ("Hip", "hip"),
+            ("Knee", "knee"),
+            ("Ankle", "ankle"),
+            ("Foot", "foot_index"),
+        ):
+            rules[f"{joint}{kin}"] = JointRule((f"{side}_{landmark}",))
+        rules[f"Hand{kin}"] = JointRule((f"{side}_index", f"{side}_pinky"), best=_INFERRED)
+        rules[f"HandTip{kin}"] = JointRule(hand="middle_finger_tip")
+        rules[f"Thumb{kin}"] = JointRule((f"{side}_thumb",), hand="thumb_tip", best=_INFERRED)
+    return rules
+
+
+JOINT_RULES = _joint_rules()
+
+
+def joint_rules_table() -> str:
+    """The rules as a markdown table (docs/inputs.md, generated)."""
+    rows = ["| Kinect joint | from MediaPipe | best tracking state |", "|---|---|---|"]
+    for joint in JOINTS:
+        rule = JOINT_RULES[joint]
+        best = rule.best.name.lower().replace("_", " ")
+        if rule.landmarks:
+            what = " and ".join(f"`{n}`" for n in rule.landmarks)
+            what = f"midpoint of {what}" if len(rule.landmarks) > 1 else what
+        elif rule.between is not None:
+            what = f"{rule.fraction:g} of the way from {rule.between[0]} to {rule.between[1]}"
+        else:
+            what, best = "nothing", "not tracked"
+        if rule.hand is not None:
+            what = f"the hand's `{rule.hand}`, placed by the pose; without the hand {what}"
+            best = f"tracked; without the hand {best}"
+        rows.append(f"| {joint} | {what} | {best} |")
+    return "\n".join(rows)
 
 
 @dataclass(frozen=True)
@@ -269,29 +328,16 @@ def kinect_channels(frame: LandmarkFrame, mapping: PoseMapping | None = None) ->
         seen = tracking_states(frame.visibility, mapping)
         seen[~np.isfinite(world).all(axis=1)] = TrackingState.NOT_TRACKED
 
-        def joint(name: str, landmarks: Sequence[str], ceiling: int = TrackingState.TRACKED):
-            idx = [POSE_INDEX[n] for n in landmarks]
+        for name, rule in JOINT_RULES.items():
             k = JOINT_INDEX[name]
-            pos[k] = world[idx].mean(axis=0)
-            state[k] = min(int(seen[idx].min()), int(ceiling))
-
-        inferred = TrackingState.INFERRED
-        for side in SIDES:
-            kin = side.capitalize()
-            for joint_name, landmark in _DIRECT.items():
-                joint(f"{joint_name}{kin}", [f"{side}_{landmark}"])
-            joint(f"Hand{kin}", [f"{side}_index", f"{side}_pinky"], inferred)
-            joint(f"Thumb{kin}", [f"{side}_thumb"], inferred)
-        joint("SpineBase", ["left_hip", "right_hip"], inferred)
-        joint("SpineShoulder", ["left_shoulder", "right_shoulder"], inferred)
-        joint("Head", ["left_ear", "right_ear"], inferred)
-        for name, a, b, w in (
-            ("SpineMid", "SpineBase", "SpineShoulder", SPINE_MID_FRACTION),
-            ("Neck", "SpineShoulder", "Head", 0.5),
-        ):
-            ia, ib = JOINT_INDEX[a], JOINT_INDEX[b]
-            pos[JOINT_INDEX[name]] = pos[ia] + w * (pos[ib] - pos[ia])
-            state[JOINT_INDEX[name]] = min(state[ia], state[ib])
+            if rule.landmarks:
+                idx = [POSE_INDEX[n] for n in rule.landmarks]
+                pos[k] = world[idx].mean(axis=0)
+                state[k] = min(int(seen[idx].min()), int(rule.best))
+            elif rule.between is not None:
+                ia, ib = (JOINT_INDEX[j] for j in rule.between)
+                pos[k] = pos[ia] + rule.fraction * (pos[ib] - pos[ia])
+                state[k] = min(state[ia], state[ib], int(rule.best))
         for side in SIDES:
             _hand_joints(side, frame, world, seen, pos, state, hand_states, mapping)
     pos[state == TrackingState.NOT_TRACKED] = np.nan
@@ -304,8 +350,6 @@ def kinect_channels(frame: LandmarkFrame, mapping: PoseMapping | None = None) ->
 def _hand_joints(side, frame, world, seen, pos, state, hand_states, mapping) -> None:
     """HandTip, Thumb and the hand state of one side (module docstring)."""
     kin = side.capitalize()
-    tip, thumb = JOINT_INDEX[f"HandTip{kin}"], JOINT_INDEX[f"Thumb{kin}"]
-    state[tip] = TrackingState.NOT_TRACKED
     anchors_idx = [POSE_INDEX[f"{side}_{p}"] for p in ("wrist", *(p for _, p in HAND_TO_POSE))]
     anchor_state = int(seen[anchors_idx].min())
     wrist_seen = seen[anchors_idx[0]] != TrackingState.NOT_TRACKED
@@ -315,9 +359,10 @@ def _hand_joints(side, frame, world, seen, pos, state, hand_states, mapping) -> 
         return
     # The hand's image axes are the pose's world axes: turned into Kinect's alike.
     placed = _place_hand(hand @ WORLD_TO_KINECT.T, world[anchors_idx])
-    pos[tip] = placed[HAND_INDEX["middle_finger_tip"]]
-    pos[thumb] = placed[HAND_INDEX["thumb_tip"]]
-    state[tip] = state[thumb] = anchor_state
+    for joint in (f"HandTip{kin}", f"Thumb{kin}"):
+        k = JOINT_INDEX[joint]
+        pos[k] = placed[HAND_INDEX[JOINT_RULES[joint].hand]]
+        state[k] = anchor_state
     hand_states[side] = hand_state(hand, mapping)
 
 
@@ -335,10 +380,13 @@ def kinect_recording(
 
 __all__ = [
     "HAND_LANDMARKS",
+    "JOINT_RULES",
     "POSE_LANDMARKS",
+    "JointRule",
     "LandmarkFrame",
     "PoseMapping",
     "hand_state",
+    "joint_rules_table",
     "kinect_channels",
     "kinect_recording",
     "tracking_states",
