@@ -355,3 +355,11 @@ def test_a_landmark_recording_drives_shelf_bricks(tmp_path):
     np.testing.assert_allclose(decoded.phi, expected.phi, atol=1e-9)
     assert decoded.index == expected.index and decoded.gesture is expected.gesture
     env.close()
+
+
+def test_garbled_visibilities_count_as_not_seen():
+    from bimanual_gym.inputs.mediapipe_pose import tracking_states
+
+    visibility = np.array([np.nan, np.inf, -np.inf, 0.49, 0.5, 0.79, 0.8])
+    states = tracking_states(visibility, PoseMapping())
+    assert states.tolist() == [0, 0, 0, 0, 1, 1, 2]

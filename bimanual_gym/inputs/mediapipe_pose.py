@@ -17,9 +17,9 @@ height: 001 §2 "about 2 meters"). The person's walking about is therefore not i
 MediaPipe's left is the person's own left in an unmirrored image, as Kinect's is; a mirrored
 camera is flipped back by the source (``WebcamSource(mirror=True)``).
 
-**Joints** (Pose indices: 0 nose, 7/8 ears, 11/12 shoulders, 13/14 elbows, 15/16 wrists,
-17/18 pinky, 19/20 index and 21/22 thumb knuckles, 23/24 hips, 25/26 knees, 27/28 ankles,
-31/32 foot index; first index the person's left):
+**Joints** (:data:`JOINT_RULES`, tabled in docs/inputs.md; Pose indices: 0 nose, 7/8 ears,
+11/12 shoulders, 13/14 elbows, 15/16 wrists, 17/18 pinky, 19/20 index and 21/22 thumb knuckles,
+23/24 hips, 25/26 knees, 27/28 ankles, 31/32 foot index; first index the person's left):
 
 * Shoulder, Elbow, Wrist, Hip, Knee, Ankle: the landmark of the same name; Foot: the foot index.
 * Rules where Pose has no such joint, each a position *we* define, so at best *inferred*:
@@ -279,7 +279,8 @@ class PoseMapping:
 
 def tracking_states(visibility: np.ndarray, mapping: PoseMapping) -> np.ndarray:
     """Kinect tracking states (int) of Pose visibilities (module docstring's thresholds)."""
-    v = np.nan_to_num(np.asarray(visibility, dtype=float), nan=0.0)
+    v = np.asarray(visibility, dtype=float)
+    v = np.where(np.isfinite(v), v, 0.0)  # a garbled visibility: not seen
     states = np.full(v.shape, int(TrackingState.NOT_TRACKED))
     states[v >= mapping.inferred_visibility] = TrackingState.INFERRED
     states[v >= mapping.tracked_visibility] = TrackingState.TRACKED

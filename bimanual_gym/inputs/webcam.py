@@ -216,12 +216,10 @@ class WebcamSource:
         self.camera = camera if camera is not None else OpenCvCamera()
         self.tracker = tracker if tracker is not None else HolisticTracker()
         self.mapping = mapping if mapping is not None else PoseMapping()
-        self.max_age_s, self.mirror, self.background, self._clock = (
-            max_age_s,
-            mirror,
-            background,
-            clock,
-        )
+        self.max_age_s = max_age_s
+        self.mirror = mirror
+        self.background = background
+        self._clock = clock
         self.action_names = kinect_layout().names
         self._missing = np.full(len(self.action_names), np.nan)
         self._lock = threading.Lock()
