@@ -284,3 +284,30 @@ def test_a_webcam_session_records_and_replays_bit_for_bit(tmp_path):
     recorded, replayed = replay(tmp_path / "session", 0)
     np.testing.assert_array_equal(replayed["qpos"], recorded["qpos"])
     np.testing.assert_array_equal(replayed["observation"], recorded["observation"])
+
+
+def test_a_video_file_becomes_a_recording_at_its_frame_rate(tmp_path):
+    cv2 = pytest.importorskip("cv2")
+    from bimanual_gym.inputs.webcam import video_recording
+
+    path = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 15.0, (64, 48))
+    if not writer.isOpened():
+        pytest.skip("this OpenCV build writes no MJPG")
+    for _ in range(4):
+        writer.write(np.zeros((48, 64, 3), dtype=np.uint8))
+    writer.release()
+    frames = _frames(4)
+
+    class InOrder(FakeTracker):  # JPEG frames lose the fake's pixel numbering: count instead
+        def process(self, rgb):
+            self.seen.append(rgb.shape)
+            return self.frames[len(self.seen) - 1]
+
+    tracker = InOrder(frames)
+    recording = video_recording(path, tracker)
+    np.testing.assert_allclose(recording.time, np.arange(4) / 15.0)
+    np.testing.assert_array_equal(recording.values, [kinect_channels(f) for f in frames])
+    assert tracker.seen == [(48, 64, 3)] * 4 and tracker.closed
+    with pytest.raises(FileNotFoundError, match="video"):
+        video_recording(tmp_path / "none.avi", InOrder(frames))

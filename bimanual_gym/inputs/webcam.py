@@ -21,15 +21,21 @@ hands are Holistic's from the pose's wrists of the same side). A camera or drive
 its image would swap the arms: ``mirror=True`` flips each image back before tracking.
 
 Which camera: ``OpenCvCamera(device)`` takes OpenCV's index (``/dev/video<N>`` on Linux) or
-anything ``cv2.VideoCapture`` opens (a video file, an IP camera's URL). On the command line:
-``bimanual-gym collect --env bimanual_gym/ShelfBricks-v0 --source webcam[:INDEX]``.
+anything ``cv2.VideoCapture`` opens (an IP camera's URL). On the command line:
+``bimanual-gym collect --env bimanual_gym/ShelfBricks-v0 --source webcam[:INDEX]``. A video
+filmed earlier: :func:`video_recording`, or ``python -m bimanual_gym.inputs.webcam VIDEO
+OUT.csv``, then ``--source csv:OUT.csv``.
 """
 
 from __future__ import annotations
 
+import argparse
+import math
+import os
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, Protocol
 
 import gymnasium as gym
@@ -43,7 +49,9 @@ from bimanual_gym.inputs.mediapipe_pose import (
     LandmarkFrame,
     PoseMapping,
     kinect_channels,
+    kinect_recording,
 )
+from bimanual_gym.inputs.recording import ChannelRecording, write_channels
 from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S, ChannelNameError
 from bimanual_gym.inputs.teleop import DeviceNotFoundError
 from bimanual_gym.interface.kinect.skeleton import kinect_layout
@@ -307,6 +315,51 @@ def webcam_source(device: int | str = 0, **kwargs: Any) -> WebcamSource:
     return WebcamSource(OpenCvCamera(device), HolisticTracker(), **kwargs)
 
 
+def video_recording(
+    path: str | os.PathLike,
+    tracker: Tracker | None = None,
+    mapping: PoseMapping | None = None,
+    *,
+    mirror: bool = False,
+) -> ChannelRecording:
+    """A video file through the tracker (default :class:`HolisticTracker`) as a recording of
+    the env's Kinect channels, each frame at its index / the video's frame rate [s] (30 when
+    the file gives none): a session filmed now, driven through the env later."""
+    cv2 = require("cv2", "webcam")
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        capture.release()
+        raise FileNotFoundError(f"OpenCV could not open the video {str(path)!r}")
+    fps = capture.get(cv2.CAP_PROP_FPS)
+    fps = fps if math.isfinite(fps) and fps > 0.0 else 30.0
+    tracker = tracker if tracker is not None else HolisticTracker()
+    tracker.open()
+    frames: list[LandmarkFrame] = []
+    try:
+        while True:
+            ok, bgr = capture.read()
+            if not ok or bgr is None:
+                break
+            rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+            frames.append(tracker.process(np.ascontiguousarray(rgb[:, ::-1]) if mirror else rgb))
+    finally:
+        tracker.close()
+        capture.release()
+    if not frames:
+        raise ValueError(f"{str(path)!r} holds no frame OpenCV could read")
+    return kinect_recording(np.arange(len(frames)) / fps, frames, mapping)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description="a video → a Kinect-channel CSV for ShelfBricks")
+    parser.add_argument("video", type=Path)
+    parser.add_argument("out", type=Path, help="the CSV (or NPZ) to write")
+    parser.add_argument("--mirror", action="store_true", help="the video is mirrored")
+    args = parser.parse_args(argv)
+    recording = video_recording(args.video, mirror=args.mirror)
+    print(f"wrote {write_channels(args.out, recording)} ({len(recording.time)} frames)")
+
+
 __all__ = [
     "Camera",
     "HolisticTracker",
@@ -314,5 +367,11 @@ __all__ = [
     "Tracker",
     "WebcamSource",
     "landmark_frame",
+    "main",
+    "video_recording",
     "webcam_source",
 ]
+
+
+if __name__ == "__main__":
+    main()
