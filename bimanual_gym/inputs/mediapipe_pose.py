@@ -202,6 +202,41 @@ def _joint_rules() -> dict[str, JointRule]:
 JOINT_RULES = _joint_rules()
 
 
+@dataclass(frozen=True)
+class _CompiledRules:
+    """:data:`JOINT_RULES` as arrays, built once: the landmark rules as one averaging matrix
+    (25, 33) and the mask of the landmarks each joint uses, then the joints built between
+    others, in order."""
+
+    weights: np.ndarray
+    uses: np.ndarray
+    best: np.ndarray
+    between: tuple[tuple[int, int, int, float], ...]
+
+
+def _compile(rules: Mapping[str, JointRule]) -> _CompiledRules:
+    weights = np.zeros((len(JOINTS), len(POSE_LANDMARKS)))
+    for joint, rule in rules.items():
+        for name in rule.landmarks:
+            weights[JOINT_INDEX[joint], POSE_INDEX[name]] += 1.0 / len(rule.landmarks)
+    between = tuple(
+        (JOINT_INDEX[j], JOINT_INDEX[r.between[0]], JOINT_INDEX[r.between[1]], r.fraction)
+        for j, r in rules.items()
+        if r.between is not None
+    )
+    best = np.array([int(rules[j].best) for j in JOINTS])
+    return _CompiledRules(weights, weights > 0.0, best, between)
+
+
+_RULES = _compile(JOINT_RULES)
+_LAYOUT = kinect_layout()
+_TRACKING = _LAYOUT.slice("kinect/tracking")
+_HAND_STATE = {side: _LAYOUT.slice(f"kinect/hand_state/{side}").start for side in SIDES}
+_FINGER_CHAINS = np.array(
+    [[HAND_INDEX[f"{f}_{n}"] for n in ("mcp", "pip", "dip", "tip")] for f in FINGERS]
+)
+
+
 def joint_rules_table() -> str:
     """The rules as a markdown table (docs/inputs.md, generated)."""
     rows = ["| Kinect joint | from MediaPipe | best tracking state |", "|---|---|---|"]
@@ -289,16 +324,14 @@ def tracking_states(visibility: np.ndarray, mapping: PoseMapping) -> np.ndarray:
 
 def hand_state(hand: np.ndarray, mapping: PoseMapping) -> HandState:
     """Kinect's hand state of 21 hand landmarks (module docstring's finger rule)."""
-    straight, curled = [], []
-    for finger in FINGERS:
-        chain = hand[[HAND_INDEX[f"{finger}_{n}"] for n in ("mcp", "pip", "dip", "tip")]]
-        along = float(np.sqrt((np.diff(chain, axis=0) ** 2).sum(axis=1)).sum())
-        ratio = float(np.linalg.norm(chain[-1] - chain[0])) / along if along > 0.0 else 0.0
-        straight.append(ratio >= mapping.straight_ratio)
-        curled.append(ratio <= mapping.curled_ratio)
-    if all(straight):
+    chains = np.asarray(hand, dtype=float)[_FINGER_CHAINS]  # (finger, joint, xyz)
+    along = np.sqrt((np.diff(chains, axis=1) ** 2).sum(axis=2)).sum(axis=1)
+    reach = np.sqrt(((chains[:, -1] - chains[:, 0]) ** 2).sum(axis=1))
+    ratio = np.divide(reach, along, out=np.zeros(len(FINGERS)), where=along > 0.0)
+    straight, curled = ratio >= mapping.straight_ratio, ratio <= mapping.curled_ratio
+    if straight.all():
         return HandState.OPEN
-    if all(curled):
+    if curled.all():
         return HandState.CLOSED
     if straight[0] and straight[1] and curled[2] and curled[3]:
         return HandState.LASSO
@@ -319,32 +352,28 @@ def _place_hand(hand: np.ndarray, anchors: np.ndarray) -> np.ndarray:
 def kinect_channels(frame: LandmarkFrame, mapping: PoseMapping | None = None) -> np.ndarray:
     """The env's Kinect channels (``kinect_layout().names`` order) of one tracker result."""
     mapping = mapping if mapping is not None else PoseMapping()
-    layout = kinect_layout()
-    out = np.full(layout.size, np.nan)
+    out = np.full(_LAYOUT.size, np.nan)
     pos = out[: 3 * len(JOINTS)].reshape(len(JOINTS), 3)  # a view
     state = np.full(len(JOINTS), int(TrackingState.NOT_TRACKED))
-    hand_states = {side: HandState.NOT_TRACKED for side in SIDES}
+    hand_states = dict.fromkeys(SIDES, HandState.NOT_TRACKED)
     if frame.pose_m is not None:
         world = frame.pose_m @ WORLD_TO_KINECT.T + np.asarray(mapping.hips_m)
-        seen = tracking_states(frame.visibility, mapping)
-        seen[~np.isfinite(world).all(axis=1)] = TrackingState.NOT_TRACKED
-
-        for name, rule in JOINT_RULES.items():
-            k = JOINT_INDEX[name]
-            if rule.landmarks:
-                idx = [POSE_INDEX[n] for n in rule.landmarks]
-                pos[k] = world[idx].mean(axis=0)
-                state[k] = min(int(seen[idx].min()), int(rule.best))
-            elif rule.between is not None:
-                ia, ib = (JOINT_INDEX[j] for j in rule.between)
-                pos[k] = pos[ia] + rule.fraction * (pos[ib] - pos[ia])
-                state[k] = min(state[ia], state[ib], int(rule.best))
+        finite = np.isfinite(world).all(axis=1)
+        seen = np.where(finite, tracking_states(frame.visibility, mapping), 0)
+        # Landmark rules: the mean of a joint's landmarks, the worst of their states. (Zeros
+        # for non-finite landmarks: a joint using one is not tracked, its position NaN below.)
+        pos[:] = _RULES.weights @ np.where(finite[:, None], world, 0.0)
+        worst = np.where(_RULES.uses, seen, int(TrackingState.TRACKED)).min(axis=1)
+        state[:] = np.where(_RULES.uses.any(axis=1), np.minimum(worst, _RULES.best), 0)
+        for k, a, b, fraction in _RULES.between:
+            pos[k] = pos[a] + fraction * (pos[b] - pos[a])
+            state[k] = min(state[a], state[b], _RULES.best[k])
         for side in SIDES:
             _hand_joints(side, frame, world, seen, pos, state, hand_states, mapping)
     pos[state == TrackingState.NOT_TRACKED] = np.nan
-    out[layout.slice("kinect/tracking")] = state
+    out[_TRACKING] = state
     for side in SIDES:
-        out[layout.slice(f"kinect/hand_state/{side}")] = float(hand_states[side])
+        out[_HAND_STATE[side]] = float(hand_states[side])
     return out
 
 
