@@ -248,6 +248,7 @@ class WebcamSource:
                 "others (docs/channels.md)"
             )
         if not self._opened:
+            self._latest, self._error = None, None
             self.camera.open()
             try:
                 self.tracker.open()
