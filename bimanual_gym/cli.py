@@ -102,7 +102,7 @@ def _open_source(spec: str, args: argparse.Namespace | None, env):
         return webcam_source(int(arg or 0))
     raise CliError(
         f"unknown source {spec!r}; sources: scripted, csv:FILE, npz:FILE, bvh:FILE, "
-        "lsl[:raw|envelope], gamepad[:INDEX], spacemouse"
+        "lsl[:raw|envelope], gamepad[:INDEX], spacemouse, webcam[:INDEX]"
     )
 
 
@@ -533,7 +533,8 @@ def build_parser() -> argparse.ArgumentParser:
         "converted for the env's interface: the Kinect skeleton of ShelfBricks or the suit of "
         "CapRemoval; --bvh-unit), lsl[:raw|envelope] (Lab Streaming Layer: the Myo streams, "
         "raw or envelope EMG, of the armband envs; the suit's streams of CapRemoval), "
-        "gamepad[:INDEX], spacemouse; see docs/inputs.md",
+        "gamepad[:INDEX], spacemouse, webcam[:INDEX] (MediaPipe as ShelfBricks' Kinect; "
+        "the [webcam] extra); see docs/inputs.md",
     )
     p.add_argument(
         "--bvh-unit", type=float, default=0.01, help="bvh source: metres per BVH unit (cm: 0.01)"
