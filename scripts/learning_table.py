@@ -81,16 +81,16 @@ def rl_rows(root: Path) -> list[tuple[str, str]]:
 
 
 def bc_row(task: str, run: Path) -> str:
-    """A ``bimanual-gym train`` run's test evaluation as a row."""
-    r = json.loads((run / "results.json").read_text())
-    t, c = r["test"], r["config"]
-    stiffness = ", fixed K" if c.get("fixed_stiffness") else ""
-    policy = "ACT" if c["policy"] == "act" else c["policy"].upper()
-    method = f"BC: {policy} ({c['target']}{stiffness})"
+    """A BC policy's test evaluation as a row: a ``bimanual-gym train`` folder (its
+    ``results.json`` holds the test) or an ``evaluate --out`` folder (one row per checkpoint;
+    the first)."""
+    results = json.loads((run / "results.json").read_text())
+    t = results[0] if isinstance(results, list) else results["test"]
     seeds = f"seeds {t['seeds'][0]}-{t['seeds'][-1]}, 2 x longest demo"
     return (
-        f"| {task} | {method} | {t['demos']} demos | {t['train']} | {seeds} | "
-        f"{_rate(t['successes'], t['episodes'], t['ci95'])} | {_metrics(task, t['metrics'])} |"
+        f"| {task} | BC: {t['name']} ({t['target']}) | {t['demos']} demos | {t['train']} | "
+        f"{seeds} | {_rate(t['successes'], t['episodes'], t['ci95'])} | "
+        f"{_metrics(task, t['metrics'])} |"
     )
 
 

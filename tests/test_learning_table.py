@@ -47,6 +47,8 @@ def test_one_table_of_rl_bc_and_scripted(tmp_path):
         {
             "config": {"policy": "act", "target": "autonomy", "fixed_stiffness": True},
             "test": {
+                "name": "act fixed K",
+                "target": "autonomy",
                 "demos": 171,
                 "train": "5000 steps, 20.0 min",
                 "episodes": 100,
@@ -75,5 +77,5 @@ def test_one_table_of_rl_bc_and_scripted(tmp_path):
     ppo, scripted, act = out[2:]
     assert "RL: PPO" in ppo and "123,456 env steps, 30 min" in ppo and "2/20 = 10 % [3, 30]" in ppo
     assert "scripted operator (dual-arm)" in scripted and "20/20 = 100 % [84, 100]" in scripted
-    assert "BC: ACT (autonomy, fixed K)" in act and "37/100 = 37 % [28, 47]" in act
+    assert "BC: act fixed K (autonomy)" in act and "37/100 = 37 % [28, 47]" in act
     assert "left/normal_force_var 99" in act and "seeds 200000-200099" in act
