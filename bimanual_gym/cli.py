@@ -8,6 +8,8 @@ bimanual-gym inspect sessions/pick                            what a session hol
 bimanual-gym inspect datasets/pick --plot plots --rerun pick.rrd   figures, a Rerun file
 bimanual-gym train datasets/pick --out runs/bc                behaviour cloning, evaluated
 bimanual-gym evaluate runs/bc/best                            seeded rollouts of a policy
+bimanual-gym calibrate --env bimanual_gym/CapRemoval-v0 --source lsl --out subject.json
+                                                              cued poses → the user's thresholds
 """
 
 from __future__ import annotations
@@ -380,6 +382,36 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Cue the operator through the env's calibration poses, fit, write the env kwargs
+    (inputs/calibration.py); nothing is written when a pose was not held."""
+    import gymnasium as gym
+
+    from bimanual_gym.demos.serialize import save_env_kwargs
+    from bimanual_gym.inputs.calibration import CueSchedule, plan_for, run_calibration
+    from bimanual_gym.inputs.recording import write_channels
+
+    _check_env_id(args.env)
+    env = gym.make(args.env)
+    plan_for(env)  # an env without a guided calibration fails before a source is opened
+    schedule = CueSchedule(countdown_s=args.countdown, hold_s=args.hold, settle_s=args.settle)
+    source = _open_source(args.source, args)
+    try:
+        result, frames = run_calibration(env, source, schedule)
+    finally:
+        source.close()
+        env.close()
+    if args.record is not None:
+        write_channels(args.record, frames)
+    print("\n".join(result.report))
+    save_env_kwargs(args.out, **result.env_kwargs)
+    print(
+        f"calibration written to {args.out}: bimanual-gym collect --env {args.env} "
+        f"--env-kwargs {args.out} ..."
+    )
+    return 0
+
+
 def _add_learning_commands(sub) -> None:
     p = sub.add_parser(
         "train",
@@ -605,6 +637,47 @@ def build_parser() -> argparse.ArgumentParser:
         "--episode", type=int, default=None, help="plot / log only this episode (none: all)"
     )
     p.set_defaults(func=cmd_inspect)
+
+    p = sub.add_parser(
+        "calibrate",
+        formatter_class=_HelpFormatter,
+        help="cue the operator through the interface's poses, write their calibration",
+        description="Guided calibration (docs/inputs.md): the cues one after the other, each "
+        "announced with a countdown on stderr and then held; the source's frames of each hold "
+        "(after --settle) are fitted to the user's parameters (CapRemoval's suit: per hand the "
+        "finger and thumb trigger thresholds), printed with their margins and written as the "
+        "gym.make keyword arguments that collect --env-kwargs takes. A pose that was not held "
+        "is refused and nothing is written. A recorded source (csv:/npz:) must follow the same "
+        "schedule (the frames --record wrote replay to the same calibration).",
+    )
+    p.add_argument("--env", default="bimanual_gym/CapRemoval-v0", help="env id")
+    p.add_argument(
+        "--source",
+        required=True,
+        help="where the channels come from: csv:FILE / npz:FILE (a recorded cued session), "
+        "lsl (live); see docs/inputs.md",
+    )
+    p.add_argument("--out", type=Path, required=True, help="JSON file of the env kwargs to write")
+    p.add_argument("--countdown", type=float, default=3.0, help="announcement before a cue [s]")
+    p.add_argument("--hold", type=float, default=3.0, help="how long each pose is held [s]")
+    p.add_argument(
+        "--settle", type=float, default=0.5, help="start of each hold left out (reaction) [s]"
+    )
+    p.add_argument(
+        "--record", type=Path, default=None, help="also write the frames read (CSV / NPZ) here"
+    )
+    p.add_argument(
+        "--ignore-unknown-columns",
+        action="store_true",
+        help="csv/npz source: drop columns that are not the env's channels",
+    )
+    p.add_argument(
+        "--max-age",
+        type=float,
+        default=DEFAULT_MAX_AGE_S,
+        help="csv/npz source: a channel's sample older than this [s] is missing",
+    )
+    p.set_defaults(func=cmd_calibrate)
     _add_learning_commands(sub)
     return parser
 

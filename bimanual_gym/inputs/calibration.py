@@ -1,0 +1,239 @@
+"""Guided calibration: cue the operator through an interface's calibration poses, record the
+source's frames per cue, fit the interface's per-user parameters, write them as gym.make
+keyword arguments (``bimanual-gym calibrate``; docs/inputs.md, "Guided calibration").
+
+**The session** (:class:`CueSchedule`): the cues one after the other, each a countdown
+(``countdown_s``, the pose announced, a count printed every second) and then the hold
+(``hold_s``); of each hold the first ``settle_s`` is left out (the operator's reaction and the
+fingers still moving: they belong to neither pose). Cue i's hold runs from
+``i (countdown_s + hold_s) + countdown_s`` to ``(i + 1)(countdown_s + hold_s)`` [s] after the
+start, on the source's clock (operator step k at ``k·dt``); those are the **cue times** a
+recording of a cued session is cut at, so a recording made under the same schedule (the frames
+this module saw, written by ``--record``, or any CSV / NPZ channel recording laid out so)
+replays to the same calibration bit for bit. A live source is read once per operator period by
+the wall clock, as :func:`~bimanual_gym.inputs.source.drive` reads it; a recorded one as fast
+as it goes. Frames are whatever the source gives: a NaN sample (a dropout) is left out by the
+fit, and a cue with fewer than 5 valid samples fails.
+
+**Which interfaces**: those with a plan here (:data:`PLANS`, keyed by the interface's class):
+
+* :class:`~bimanual_gym.interface.mocap_gloves.MocapGloves` (002's suit, CapRemoval):
+  :class:`SuitCalibration`, three cues with both hands at once — open (fingers straight, thumbs
+  in), fist (thumbs folded in), thumbs-up (fists, thumbs up) — through
+  :func:`~bimanual_gym.interface.mocap_triggers.calibrate_with_margins` per hand; it writes
+  ``operator=MocapConfig(thresholds={"left": ..., "right": ...})`` (the other settings the
+  interface's defaults).
+
+The Myo armbands (000) have a calibration too, but not one of held poses alone: a maximal
+co-contraction trial, the gesture trial at 200 Hz raw EMG and two IMU reference poses, recorded
+by the lab's logger and fitted by ``ArmCalibration.from_recordings`` (docs/inputs.md, "A real
+subject, step by step"); it is not a plan here.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from bimanual_gym.inputs.recording import ChannelRecording
+from bimanual_gym.inputs.source import ChannelSource, check_channel_names
+from bimanual_gym.interface.mocap_gloves import HANDS, MocapConfig, MocapGloves
+from bimanual_gym.interface.mocap_triggers import (
+    FINGERS,
+    MIN_HELD_FRACTION,
+    TriggerCalibration,
+    calibrate_with_margins,
+)
+
+
+@dataclass(frozen=True)
+class Cue:
+    """One pose to hold: its name (the key of its frames) and what the operator is told."""
+
+    name: str
+    instruction: str
+
+
+@dataclass(frozen=True)
+class CueSchedule:
+    """How long each cue is announced, held, and how much of the hold is left out [s]."""
+
+    countdown_s: float = 3.0
+    hold_s: float = 3.0
+    settle_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("countdown_s", "settle_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if not (math.isfinite(self.hold_s) and self.hold_s > self.settle_s):
+            raise ValueError(f"hold_s must be finite and > settle_s, got {self.hold_s!r}")
+
+    def steps(self, dt: float) -> tuple[int, int, int]:
+        """Countdown, hold and settle in operator steps of ``dt``."""
+        return (round(self.countdown_s / dt), round(self.hold_s / dt), round(self.settle_s / dt))
+
+    def cue_times(self, n_cues: int) -> list[tuple[float, float]]:
+        """Each cue's hold, (start, end) [s] after the session's start (module docstring)."""
+        period = self.countdown_s + self.hold_s
+        return [(i * period + self.countdown_s, (i + 1) * period) for i in range(n_cues)]
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """A plan's fit: the gym.make keyword arguments to write and the report's lines."""
+
+    env_kwargs: dict[str, Any]
+    report: tuple[str, ...]
+
+
+class CuedCalibration(Protocol):
+    """An interface's calibration from held poses: the cues, and the fit of their frames."""
+
+    cues: tuple[Cue, ...]
+
+    def fit(self, frames: Mapping[str, np.ndarray], names: Sequence[str]) -> CalibrationResult:
+        """``frames[cue.name]``: (samples, channels) of the cue's hold after the settling, the
+        channels named ``names``; raises ValueError when a pose was not held."""
+        ...
+
+
+class SuitCalibration:
+    """002's finger triggers, per hand (module docstring)."""
+
+    cues = (
+        Cue("open", "both hands open: fingers straight, thumbs in"),
+        Cue("fist", "both hands in a fist, thumbs folded in"),
+        Cue("thumbs_up", "both hands in a fist with the thumb up (thumbs-up)"),
+    )
+
+    def fit(self, frames: Mapping[str, np.ndarray], names: Sequence[str]) -> CalibrationResult:
+        index = {n: i for i, n in enumerate(names)}
+        found: dict[str, TriggerCalibration] = {}
+        for hand in HANDS:
+            fingers = [index[f"{hand}/finger_distance/{f}"] for f in FINGERS]
+            thumb = [index[f"{hand}/thumb_euler/{a}"] for a in "xyz"]
+            try:
+                found[hand] = calibrate_with_margins(
+                    frames["open"][:, fingers],
+                    frames["fist"][:, fingers],
+                    frames["fist"][:, thumb],  # the thumb folded in: the fist's
+                    frames["thumbs_up"][:, thumb],
+                )
+            except ValueError as exc:
+                raise ValueError(f"{hand} hand: {exc}") from None
+        config = MocapConfig(thresholds={hand: found[hand].thresholds for hand in HANDS})
+        return CalibrationResult({"operator": config}, _suit_report(found))
+
+
+def _suit_report(found: Mapping[str, TriggerCalibration]) -> tuple[str, ...]:
+    """The thresholds and margins per hand, as a table (fingers in mm, the thumb in rad)."""
+
+    def row(hand: str, channel: str, values: Sequence[str], held: str) -> str:
+        line = f"{hand:<6} {channel:<8}" + "".join(f"{v:>11}" for v in values)
+        return f"{line}   {held}".rstrip()
+
+    lines = [row("hand", "channel", ("open/up", "fist/in", "threshold", "margin", "hyst."), "held")]
+    for hand, c in found.items():
+        t = c.thresholds
+        for k, finger in enumerate(FINGERS):
+            mm = (c.open_m[k], c.fist_m[k], t.finger_m[k], c.finger_margin_m[k])
+            values = [f"{1e3 * v:.1f} mm" for v in (*mm, t.finger_hysteresis_m)]
+            held = f"open {c.held['open']:.0%}, fist {c.held['fist']:.0%}" if k == 0 else ""
+            lines.append(row(hand, finger, values, held))
+        rad = (c.thumb_up_rad, c.thumb_in_rad, t.thumb_rad[c.thumb_axis], c.thumb_margin_rad)
+        values = [f"{v:.3f} rad" for v in (*rad, t.thumb_hysteresis_rad)]
+        held = f"in {c.held['thumb_in']:.0%}, up {c.held['thumbs_up']:.0%}"
+        lines.append(row(hand, f"thumb {'xyz'[c.thumb_axis]}", values, held))
+    lines.append(
+        "open/up, fist/in: the poses' medians (thumb: thumbs-up, folded in; on the axis that "
+        "separates them most, the other axes' thresholds are -pi); margin: from the threshold "
+        "to either median; hyst.: the hysteresis; held: the cue's samples that read as its "
+        f"pose (>= {MIN_HELD_FRACTION:.0%} needed)"
+    )
+    return tuple(lines)
+
+
+PLANS: dict[type, Callable[[], CuedCalibration]] = {MocapGloves: SuitCalibration}
+
+
+def plan_for(env: gym.Env) -> CuedCalibration:
+    """The cued calibration of ``env``'s interface; a ValueError when it has none here."""
+    interface = env.unwrapped.interface
+    plan = PLANS.get(type(interface))
+    if plan is None:
+        have = ", ".join(c.__name__ for c in PLANS)
+        raise ValueError(
+            f"{type(interface).__name__} has no guided calibration (interfaces with one: "
+            f"{have}); the Myo armbands are calibrated from their trials as docs/inputs.md, "
+            "'A real subject, step by step', says"
+        )
+    return plan()
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def run_calibration(
+    env: gym.Env,
+    source: ChannelSource,
+    schedule: CueSchedule | None = None,
+    *,
+    say: Callable[[str], None] = _stderr,
+    realtime: bool | None = None,
+) -> tuple[CalibrationResult, ChannelRecording]:
+    """Cue the operator through ``env``'s interface's poses (module docstring), reading
+    ``source`` (reset here, bound to ``env``); returns the fit and every frame read (stamped
+    k·dt, the env's channel order: what ``--record`` writes). ``say`` gets the cues and the
+    countdown; ``realtime`` (default ``source.live``) paces the reads to the wall clock."""
+    schedule = schedule if schedule is not None else CueSchedule()
+    plan = plan_for(env)
+    u = env.unwrapped
+    dt = float(u.dt)
+    source.reset(env)
+    check_channel_names(source.action_names, u.action_names, type(source).__name__)
+    index = {name: i for i, name in enumerate(source.action_names)}
+    order = np.array([index[name] for name in u.action_names])
+    countdown, hold, settle = schedule.steps(dt)
+    total = len(plan.cues) * (countdown + hold)
+    if source.n_steps is not None and source.n_steps < total:
+        raise ValueError(
+            f"the recording covers {source.n_steps * dt:.2f} s, the cued session takes "
+            f"{total * dt:.2f} s ({len(plan.cues)} cues of {schedule.countdown_s:g} s countdown "
+            f"+ {schedule.hold_s:g} s hold): record the whole session, or pass its schedule"
+        )
+    paced = source.live if realtime is None else realtime
+    rows = np.empty((total, len(u.action_names)))
+    per_second = round(1.0 / dt)
+    start = time.perf_counter()
+    for k in range(total):
+        i, j = divmod(k, countdown + hold)
+        cue = plan.cues[i]
+        if j == 0:
+            say(f"cue {i + 1}/{len(plan.cues)}: {cue.instruction} (hold {schedule.hold_s:g} s)")
+        if j < countdown and (countdown - j) % per_second == 0:
+            say(f"  {(countdown - j) // per_second} ...")
+        if j == countdown:
+            say(f"  hold: {cue.instruction}")
+        if paced:
+            due = start + k * dt
+            now = time.perf_counter()
+            if now < due:
+                time.sleep(due - now)
+        rows[k] = np.asarray(source.read(k * dt), dtype=np.float64)[order]
+    say("done")
+    frames = {}
+    for i, cue in enumerate(plan.cues):
+        first = i * (countdown + hold) + countdown
+        frames[cue.name] = rows[first + settle : first + hold]
+    recording = ChannelRecording(np.arange(total) * dt, rows, tuple(u.action_names))
+    return plan.fit(frames, u.action_names), recording

@@ -1,0 +1,221 @@
+"""Guided calibration (issue 16: per-user thresholds "and a calibration from a short cued
+recording"): a cued session of a subject whose hands differ from the defaults, through
+``bimanual-gym calibrate``, gives an env whose triggers switch at the subject's thresholds; a
+pose that was not held is refused and nothing is written."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import bimanual_gym  # noqa: F401
+from bimanual_gym.cli import main
+from bimanual_gym.demos.serialize import load_env_kwargs
+from bimanual_gym.inputs.calibration import CueSchedule, SuitCalibration, run_calibration
+from bimanual_gym.inputs.recording import ChannelRecording, RecordingSource, write_channels
+from bimanual_gym.interface.mocap_gloves import HANDS, REST_HAND_POS_M, Mode
+from bimanual_gym.interface.mocap_triggers import FINGERS, calibrate_with_margins
+
+ENV_ID = "bimanual_gym/CapRemoval-v0"
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+SCHEDULE = ("--countdown", "1", "--hold", "2", "--settle", "0.5")
+# A subject with long fingers on the left (a fist leaves the tips 7 cm from the palm: the
+# defaults, 6 cm, would never read it closed) and a left thumbs-up that turns the thumb about
+# its yaw axis instead of pitching it.
+SUBJECT = {
+    "left": {
+        "open": (0.120, 0.125, 0.115, 0.110),
+        "fist": (0.070, 0.072, 0.068, 0.066),
+        "thumb_in": (0.0, 0.0, 0.0),
+        "thumbs_up": (0.0, 0.1, 0.9),
+    },
+    "right": {
+        "open": (0.095, 0.10, 0.09, 0.085),
+        "fist": (0.040, 0.042, 0.038, 0.036),
+        "thumb_in": (0.0, 0.0, 0.0),
+        "thumbs_up": (0.0, 1.3, 0.0),
+    },
+}
+
+
+def _env(**kwargs):
+    env = gym.make(ENV_ID, **kwargs).unwrapped
+    env.reset(seed=0)
+    return env
+
+
+def _frame(env, pose: dict[str, tuple[tuple, tuple]]) -> np.ndarray:
+    """The suit's channels with each hand's finger distances and thumb angles given."""
+    rest = {h: (np.array(REST_HAND_POS_M[h]), IDENTITY) for h in HANDS}
+    frame = env.interface.channels(rest, dict.fromkeys(HANDS, (False, False, False)), IDENTITY)
+    layout = env.interface.layout
+    for hand, (fingers, thumb) in pose.items():
+        frame[layout.slice(f"{hand}/finger_distance")] = fingers
+        frame[layout.slice(f"{hand}/thumb_euler")] = thumb
+    return frame
+
+
+def _subject_pose(cue: str) -> dict[str, tuple[tuple, tuple]]:
+    thumb = {"open": "thumb_in", "fist": "thumb_in", "thumbs_up": "thumbs_up"}[cue]
+    fingers = "open" if cue == "open" else "fist"
+    return {h: (SUBJECT[h][fingers], SUBJECT[h][thumb]) for h in HANDS}
+
+
+def _cued_session(env, seed=0, held=1.0, never_close=()) -> ChannelRecording:
+    """The subject's cued session at 60 Hz on the 1 s countdown, 2 s hold schedule: during a
+    countdown the hand still shows the previous pose (the fit must leave it out), in the first
+    0.3 s of a hold it is moving; noise 2 mm and 0.03 rad. ``held``: the fraction of the fist's
+    hold after which the hand opens again; ``never_close``: fingers that stay open in the fist
+    and the thumbs-up (index 0-3)."""
+    rng = np.random.default_rng(seed)
+    dt = env.dt
+    countdown, hold = round(1.0 / dt), round(2.0 / dt)
+    rows = []
+    previous = _subject_pose("open")
+    for cue in SuitCalibration.cues:
+        pose = _subject_pose(cue.name)
+        for k in range(countdown + hold):
+            shown = previous if k < countdown + round(0.3 / dt) else pose
+            if cue.name == "fist" and k >= countdown + held * hold:
+                shown = _subject_pose("open")
+            frame = _frame(env, shown).copy()
+            for hand in HANDS:
+                f = env.interface.layout.slice(f"{hand}/finger_distance")
+                for i in never_close:
+                    frame[f.start + i] = SUBJECT[hand]["open"][i]
+                frame[f] += 0.002 * rng.standard_normal(4)
+                frame[env.interface.layout.slice(f"{hand}/thumb_euler")] += (
+                    0.03 * rng.standard_normal(3)
+                )
+            rows.append(frame)
+        previous = pose
+    values = np.array(rows)
+    values[200, env.interface.layout.slice("left/hand_pos")] = np.nan  # a dropout: no matter
+    return ChannelRecording(np.arange(len(rows)) * dt, values, env.action_names)
+
+
+def _calibrate(tmp_path, recording, *extra):
+    path = write_channels(tmp_path / "cued.csv", recording)
+    out = tmp_path / "subject.json"
+    argv = ["calibrate", "--env", ENV_ID, "--source", f"csv:{path}", "--out", str(out)]
+    return main([*argv, *SCHEDULE, *extra]), out
+
+
+def _mode(env, hand, fingers, thumb):
+    """The hand's mode after a few samples of ``fingers`` (index, middle, ring, pinky) and
+    ``thumb``; the other hand open."""
+    other = "right" if hand == "left" else "left"
+    pose = {hand: (fingers, thumb), other: (SUBJECT[other]["open"], (0.0, 0.0, 0.0))}
+    for _ in range(3):
+        env.step(_frame(env, pose))
+    return env.interface.laws[hand].state.mode
+
+
+def test_a_cued_session_gives_the_subjects_thresholds_through_gym_make(tmp_path, capsys):
+    env = _env()
+    rc, out = _calibrate(tmp_path, _cued_session(env), "--record", str(tmp_path / "seen.csv"))
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    # The cues and their countdown on stderr, the thresholds and margins on stdout.
+    assert "cue 1/3: both hands open" in captured.err and "  1 ..." in captured.err
+    assert "cue 3/3: both hands in a fist with the thumb up" in captured.err
+    assert "left   ring" in captured.out and "margin" in captured.out
+    kwargs = load_env_kwargs(out)
+    thresholds = kwargs["operator"].thresholds
+    for hand in HANDS:
+        mid = (np.array(SUBJECT[hand]["open"]) + SUBJECT[hand]["fist"]) / 2
+        np.testing.assert_allclose(thresholds[hand].finger_m, mid, atol=0.002)
+    assert thresholds["left"].thumb_rad[2] == pytest.approx(0.45, abs=0.03)  # yaw, not pitch
+    assert thresholds["left"].thumb_rad[:2] == (-math.pi, -math.pi)
+    assert thresholds["right"].thumb_rad[1] == pytest.approx(0.65, abs=0.03)
+    # The printed table is the written calibration's.
+    ring = f"{1e3 * thresholds['left'].finger_m[2]:.1f} mm"
+    assert ring in next(line for line in captured.out.splitlines() if "left   ring" in line)
+
+    calibrated, default = _env(**kwargs), _env()
+    assert calibrated.interface.laws["left"].thresholds == thresholds["left"]
+    s, h = thresholds["left"].finger_m, thresholds["left"].finger_hysteresis_m
+    fist = SUBJECT["left"]["fist"]
+    # The subject's fist (7 cm) engages the calibrated env, not the default one.
+    assert _mode(calibrated, "left", fist, (0.0, 0.0, 0.0)) is Mode.BASE_LINEAR
+    assert _mode(default, "left", fist, (0.0, 0.0, 0.0)) is Mode.OFF
+    # Ring and pinky just below their thresholds engage (index, middle open: yaw); just above
+    # threshold + hysteresis they release.
+    below = (0.12, 0.12, s[2] - 0.001, s[3] - 0.001)
+    above = (0.12, 0.12, s[2] + h + 0.001, s[3] + h + 0.001)
+    env = _env(**kwargs)
+    assert _mode(env, "left", above, (0.0, 0.0, 0.0)) is Mode.OFF
+    assert _mode(env, "left", below, (0.0, 0.0, 0.0)) is Mode.BASE_YAW
+    assert _mode(env, "left", above, (0.0, 0.0, 0.0)) is Mode.OFF
+    # The thumb on the axis calibrated: yaw just above its threshold is the arm, pitch is not.
+    up = thresholds["left"].thumb_rad[2]
+    assert _mode(env, "left", fist, (0.0, 0.0, up + 0.01)) is Mode.ARM
+    assert _mode(env, "left", fist, (0.0, 1.1, 0.0)) is Mode.BASE_LINEAR  # the default's up
+
+    # The frames the command read replay to the same calibration, bit for bit.
+    again = tmp_path / "again"
+    again.mkdir()
+    seen = tmp_path / "seen.csv"
+    argv = ["calibrate", "--env", ENV_ID, "--source", f"csv:{seen}", "--out", str(again / "s.json")]
+    assert main([*argv, *SCHEDULE]) == 0
+    assert (again / "s.json").read_text() == out.read_text()
+
+
+def test_a_fist_that_never_closes_the_index_is_refused_and_nothing_is_written(tmp_path, capsys):
+    env = _env()
+    rc, out = _calibrate(tmp_path, _cued_session(env, never_close=(0,)))
+    err = capsys.readouterr().err
+    assert rc == 1 and not out.exists()
+    assert "left hand: the fist does not close ['index'] by 5 mm" in err
+
+
+def test_a_fist_let_go_during_its_cue_is_refused(tmp_path, capsys):
+    env = _env()
+    # Opened after 65 % of the hold: the median is still a fist, but a third of the settled
+    # samples read open.
+    rc, out = _calibrate(tmp_path, _cued_session(env, held=0.65))
+    err = capsys.readouterr().err
+    assert rc == 1 and not out.exists()
+    assert "left hand: the fist pose was held in only" in err
+
+
+def test_a_recording_shorter_than_the_schedule_and_an_env_without_a_plan_are_refused(
+    tmp_path, capsys
+):
+    env = _env()
+    session = _cued_session(env)
+    short = ChannelRecording(session.time[:300], session.values[:300], session.names)
+    rc, out = _calibrate(tmp_path, short)
+    assert rc == 1 and "the cued session takes 9.00 s" in capsys.readouterr().err
+    argv = ["calibrate", "--env", "bimanual_gym/BoxPickPlace-v0", "--source", "csv:x.csv"]
+    assert main([*argv, "--out", str(out)]) == 1
+    assert "MyoArmbands has no guided calibration" in capsys.readouterr().err
+
+
+def test_the_python_function_takes_any_source_and_leaves_countdowns_out():
+    env = gym.make(ENV_ID)
+    lines: list[str] = []
+    schedule = CueSchedule(countdown_s=1.0, hold_s=2.0, settle_s=0.5)
+    result, frames = run_calibration(
+        env, RecordingSource(_cued_session(env.unwrapped)), schedule, say=lines.append
+    )
+    assert lines[0].startswith("cue 1/3") and lines[-1] == "done"
+    assert schedule.cue_times(3) == [(1.0, 3.0), (4.0, 6.0), (7.0, 9.0)]
+    assert frames.values.shape == (540, len(env.unwrapped.action_names))
+    # The countdown frames show the previous pose: fitting them as the cue would fail.
+    u = env.unwrapped
+    cols = [u.action_names.index(f"left/finger_distance/{f}") for f in FINGERS]
+    thumb = [u.action_names.index(f"left/thumb_euler/{a}") for a in "xyz"]
+    countdown_of_fist = frames.values[180:240]
+    with pytest.raises(ValueError, match="does not close"):
+        calibrate_with_margins(
+            frames.values[30:120, cols],
+            countdown_of_fist[:, cols],
+            countdown_of_fist[:, thumb],
+            frames.values[450:540, thumb],
+        )
+    left = result.env_kwargs["operator"].thresholds["left"]
+    assert 0.09 < left.finger_m[2] < 0.095
