@@ -212,3 +212,116 @@ def test_a_csv_of_the_suits_channels_drives_the_env_through_collect(tmp_path):
     recorded, replayed = replay(out, 0)
     for key in ("qpos", "qvel", "observation"):
         np.testing.assert_array_equal(recorded[key], replayed[key])
+
+
+# -- 002 §IV's final moves (CapRemovalConfig.final_moves) -----------------------------------
+FINAL = CapRemovalConfig(final_moves=True)
+
+
+def test_the_final_moves_are_off_by_default_and_add_their_phases_only_when_on():
+    assert not CapRemovalConfig().final_moves
+    default = _env().task.metrics()
+    assert "duration_sidestep_s" not in default and "duration_pass_s" not in default
+    final = _env(task=FINAL).task.metrics()
+    assert set(final) - set(default) == {"duration_sidestep_s", "duration_pass_s"}
+
+
+def _bases(env, a1, aliengo, a1_yaw=0.0):
+    for base, (x, y) in (("a1", a1), ("aliengo", aliengo)):
+        env.data.joint(f"{base}/x").qpos = x
+        env.data.joint(f"{base}/y").qpos = y
+    env.data.joint("a1/yaw").qpos = a1_yaw
+    env.data.joint("aliengo/yaw").qpos = np.pi
+
+
+def test_after_the_cap_the_aliengo_must_clear_the_a1s_path_and_the_a1_pass_it_with_the_can():
+    from bimanual_gym.envs.cap_removal import PASS_M, PATH_CLEARANCE_M
+
+    env = _env(task=FINAL)
+    task = env.task
+    # Face to face, 0.86 m apart (where the cap came off): nothing yet, and nothing at all
+    # before the cap is off.
+    _bases(env, (0.0, -0.6), (0.86, -0.6 + PATH_CLEARANCE_M + 0.01))
+    task._final_moves(env.data, 1.0, carried=True)
+    assert task._episode.phase_end == {}
+    task._episode.phase_end["pull"] = 1.0
+    _bases(env, (0.0, -0.6), (0.86, -0.6))
+    task._final_moves(env.data, 2.0, carried=True)
+    assert "sidestep" not in task._episode.phase_end
+    _bases(env, (0.0, -0.6), (0.86, -0.6 + PATH_CLEARANCE_M + 0.01))  # stepped aside
+    task._final_moves(env.data, 3.0, carried=True)
+    assert task._episode.phase_end["sidestep"] == 3.0
+    _bases(env, (0.86 + PASS_M - 0.05, -0.6), (0.86, -0.6 + PATH_CLEARANCE_M + 0.01))
+    task._final_moves(env.data, 4.0, carried=True)
+    assert "pass" not in task._episode.phase_end  # beside it, not past it
+    _bases(env, (0.86 + PASS_M + 0.05, -0.6), (0.86, -0.6 + PATH_CLEARANCE_M + 0.01))
+    task._final_moves(env.data, 5.0, carried=False)
+    assert "pass" not in task._episode.phase_end  # past it without the can
+    task._final_moves(env.data, 6.0, carried=True)
+    assert task._episode.phase_end["pass"] == 6.0
+    m = task.metrics()
+    assert m["duration_sidestep_s"] == 2.0 and m["duration_pass_s"] == 3.0
+    # "Ahead" and "beside" are the A1's own: facing +y, an Aliengo at +x is beside it.
+    env = _env(task=FINAL)
+    env.task._episode.phase_end["pull"] = 1.0
+    _bases(env, (0.0, 0.0), (PATH_CLEARANCE_M + 0.01, 0.0), a1_yaw=np.pi / 2)
+    env.task._final_moves(env.data, 2.0, carried=True)
+    assert "sidestep" in env.task._episode.phase_end
+
+
+def test_with_the_final_moves_the_simulated_operator_concludes_002s_experiment():
+    """A fast count: scripts/cap_removal_final_moves.py runs the 50 seeded episodes (40 of 50
+    on 2026-12-18, every failure the can slipping out of the Pincher after the cap came off;
+    seeds 0-5 here: 5 of 6, seed 5 dropped)."""
+    from bimanual_gym.demos.scripted import run_episode
+    from bimanual_gym.policies.mocap_operator import MocapOperator, MocapOperatorParams
+
+    env = gym.make(ENV_ID, task=FINAL)
+    results = [
+        run_episode(env, MocapOperator(MocapOperatorParams(seed=s)), seed=s) for s in range(6)
+    ]
+    successes = sum(r.success for r in results)
+    failures = {r.seed: r.failure or "time" for r in results if not r.success}
+    print(f"\nCapRemoval with the final moves: {successes}/6 successes; failures: {failures}")
+    assert successes >= 4  # the 50 episodes' rate, 0.8, allows 4.8 of 6
+    for r in results:
+        assert r.metrics["commands_while_hands_open"] == 0.0
+    m = results[0].metrics
+    assert results[0].success and m["cap_off"] == 1.0
+    assert all(m[f"duration_{p}_s"] > 0 for p in ("pull", "sidestep", "pass"))
+    # One engagement more per hand than the cap alone takes: the Aliengo's sidestep (right),
+    # the A1's walk past it (left).
+    assert m["right_engagements"] == 4.0 and m["left_engagements"] == 5.0
+    # The next episode starts from nothing.
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(env.unwrapped.home_action())
+    assert info["metrics"]["duration_pass_s"] == 0.0 and info["metrics"]["success"] == 0.0
+
+
+def test_the_generic_env_contracts_hold_with_the_final_moves():
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(gym.make(ENV_ID, task=FINAL).unwrapped, skip_render_check=True)
+    runs = []
+    for _ in range(2):
+        env = gym.make(ENV_ID, task=FINAL)
+        obs, _ = env.reset(seed=123)
+        env.action_space.seed(7)
+        trace = [obs]
+        for _ in range(30):
+            obs, reward, _, _, info = env.step(env.action_space.sample())
+            assert reward == pytest.approx(sum(info["reward_terms"].values()))
+            trace.append(obs)
+        runs.append(np.array(trace))
+    assert np.array_equal(runs[0], runs[1])
+    for key in ("is_success", "metrics", "reward_terms", "sensor_faults", "diverged"):
+        assert key in info
+    u = gym.make(ENV_ID, task=FINAL).unwrapped
+    u.action_space.seed(0)
+    action = u.action_space.sample()
+    first = [u.reset(seed=5)[0], u.step(action)[0]]
+    for _ in range(10):
+        u.step(u.action_space.sample())
+    second = [u.reset(seed=5)[0], u.step(action)[0]]
+    for a, b in zip(first, second, strict=True):
+        np.testing.assert_array_equal(a, b)

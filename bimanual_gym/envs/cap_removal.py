@@ -18,12 +18,26 @@ Our reading, where 002 is silent:
 * **Success**: the cap separated from the can (the weld broken and the cap 3 cm or more from
   its seat), the can still held by the Pincher (touching both its pads, off the stand and the
   floor), nothing dropped, the robots never in contact.
+* **002's final moves** (``CapRemovalConfig.final_moves``, off by default): 002 §IV goes on
+  after the cap: "closing it again, thumb included, to generate a sideways velocity so the
+  Aliengo moves out of the path of the A1 ... the left hand closes to move the A1 forward past
+  the Aliengo, concluding the experiment" (§III ends the experiment at the cap: the default
+  keeps that, so the recorded sessions and the issue's success stay as they were). With the
+  option the episode goes on after the cap comes off, and **success** needs, besides the cap off
+  with the can held, the A1 **past the Aliengo**, once the Aliengo has cleared its path (the
+  ``sidestep`` phase below) — the A1's trunk centre ahead of the Aliengo's, along the A1's
+  heading, by ``PASS_M`` (0.575 m: half of each robot's published overall length, 0.5 m and
+  0.65 m, so the A1 is wholly beyond it) — with the can still held by the Pincher (off the
+  stand and the floor), nothing dropped and the robots never in contact.
 * **Failure**: ``dropped`` (the can or the cap touches the floor, or the can falls back on the
   stand after the lift without the Pincher holding it), ``robots_collided`` (any contact between
   a part of one robot and a part of the other).
 * **Metrics** (002 §IV, Fig. 5-10): the phase durations (``approach_pick``: to the lift;
   ``carry``: the can 0.3 m clear of the stand; ``approach_cap``: the ViperX's pads both on the
-  cap; ``pull``: the cap off), trigger events (engagements) and mode switches per hand, gripper
+  cap; ``pull``: the cap off; with the final moves ``sidestep``: the Aliengo's trunk clear of
+  the A1's path, its centre ``PATH_CLEARANCE_M`` (0.405 m: half of each robot's published
+  overall width, 0.3 m and 0.31 m, plus 0.1 m) or more to the side of the A1's trunk line, and
+  ``pass``: the A1 past it), trigger events (engagements) and mode switches per hand, gripper
   toggles, commands issued while both hands were open (the robots' actuator commands changing:
   must be 0), and reference-versus-feedback tracking as RMS errors — each trunk's velocity in its
   own frame against the command while its hand drives it (Fig. 5, 6, 8, 10) and each end
@@ -58,11 +72,16 @@ LIFT_M = 0.01
 CLEAR_OF_STAND_M = 0.3
 CAP_OFF_M = 0.03
 PHASES = ("approach_pick", "carry", "approach_cap", "pull")
+FINAL_PHASES = ("sidestep", "pass")  # 002 §IV's final moves (module docstring)
+# Unitree's published overall sizes (length x width): A1 0.50 x 0.30 m, Aliengo 0.65 x 0.31 m.
+PASS_M = 0.5 * (0.50 + 0.65)  # the A1 wholly past the Aliengo
+PATH_CLEARANCE_M = 0.5 * (0.30 + 0.31) + 0.1  # the Aliengo beside the A1's path, 0.1 m spare
 
 
 @dataclass(frozen=True)
 class CapRemovalConfig:
-    """Layout, start randomisation, the cap's pull-off force and the time limit."""
+    """Layout, start randomisation, the cap's pull-off force, the time limit, and whether the
+    episode goes on to 002 §IV's final moves (module docstring)."""
 
     robot_distance_m: float = ROBOT_DISTANCE_M
     start_noise_m: float = 0.05
@@ -70,6 +89,7 @@ class CapRemovalConfig:
     can_noise_m: float = 0.02
     cap_pull_off_n: float = 4.0
     time_limit_s: float = 150.0
+    final_moves: bool = False
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.robot_distance_m <= 2.5:
@@ -113,6 +133,7 @@ class CapRemoval:
             raise ValueError("CapRemoval takes two legged manipulators (the picker first)")
         self.picker, self.puller = self.robots.robots
         self.time_limit_s = self.config.time_limit_s
+        self.phases = PHASES + (FINAL_PHASES if self.config.final_moves else ())
         self.home_hand_poses = {}  # the suit does not measure the robots' poses
         self.observation_layout = ChannelLayout(
             [
@@ -245,6 +266,10 @@ class CapRemoval:
             for robot in self.robots.robots
         }
         self._ee = {robot.arm: model.site(f"{robot.arm}/ee").id for robot in self.robots.robots}
+        self._base_xy = {
+            robot.base: model.jnt_qposadr[[model.joint(f"{robot.base}/{a}").id for a in "xy"]]
+            for robot in self.robots.robots
+        }
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         cfg = self.config
@@ -323,11 +348,14 @@ class CapRemoval:
             )
             ep.collided = self._robots_touch(data)
             ep.cap_off = not data.eq_active[self._weld] and cap_gap >= CAP_OFF_M
-            ep.success = (
-                ep.cap_off and held and ep.lifted and not on_stand and not ep.dropped
-            ) and not ep.collided
-            if ep.success:
+            carried = held and ep.lifted and not on_stand and not ep.dropped and not ep.collided
+            if ep.cap_off and carried and "pull" not in ep.phase_end:
                 ep.phase_end["pull"] = t
+            if self.config.final_moves:
+                self._final_moves(data, t, carried)
+                ep.success = "pass" in ep.phase_end
+            else:
+                ep.success = "pull" in ep.phase_end
         if operator:
             self._watch_operator(data, operator)
         failure = "dropped" if ep.dropped else "robots_collided" if ep.collided else None
@@ -337,6 +365,23 @@ class CapRemoval:
             **outcome_terms(ep.success, failure),
         }
         return StepOutcome(terms, ep.success, failure)
+
+    def _final_moves(self, data: mujoco.MjData, t: float, carried: bool) -> None:
+        """002 §IV after the cap: the Aliengo clear of the A1's path, then the A1 past it with
+        the can (module docstring)."""
+        ep = self._episode
+        if "pull" not in ep.phase_end:
+            return
+        yaw = float(data.qpos[self._base_yaw[self.picker.base]])
+        gap = (
+            data.qpos[self._base_xy[self.puller.base]] - data.qpos[self._base_xy[self.picker.base]]
+        )
+        ahead = math.cos(yaw) * gap[0] + math.sin(yaw) * gap[1]  # the Aliengo, A1's frame
+        beside = -math.sin(yaw) * gap[0] + math.cos(yaw) * gap[1]
+        if "sidestep" not in ep.phase_end and abs(beside) >= PATH_CLEARANCE_M:
+            ep.phase_end["sidestep"] = t
+        if "sidestep" in ep.phase_end and carried and -ahead >= PASS_M:
+            ep.phase_end["pass"] = t
 
     def _robots_touch(self, data: mujoco.MjData) -> bool:
         if data.ncon == 0:
@@ -395,7 +440,7 @@ class CapRemoval:
             "commands_while_hands_open": float(ep.open_commands),
         }
         start = 0.0
-        for phase in PHASES:
+        for phase in self.phases:
             end = ep.phase_end.get(phase)
             out[f"duration_{phase}_s"] = 0.0 if end is None else end - start
             start = start if end is None else end

@@ -1,13 +1,17 @@
 """002's simulated operator: a person in the suit executing 002 §IV's sequence with both hands.
 
-**The plan** (002 §IV, the figures' order of triggers; the experiment ends when the cap is
-off, 002 §III): left hand closed (thumb in, index + middle closed) → the A1 walks to the stand
-(Fig. 5); index + middle open → yaw to face the can (Fig. 6); hand opened, then closed without
-the thumb → the Pincher to the can (Fig. 7), index + middle opened → the gripper closes, the can
-is lifted; left hand closed again → the A1 steps sideways into the open (Fig. 8's sideways
-reading); left hand open; the operator turns towards the Aliengo; right hand closed → the
-Aliengo walks up to the A1 (Fig. 10); right hand closed without the thumb → the ViperX to the
-cap (Fig. 9), index + middle opened → its gripper closes, the cap is pulled up.
+**The plan** (002 §IV, the figures' order of triggers; by default the experiment ends when the
+cap is off, 002 §III): left hand closed (thumb in, index + middle closed) → the A1 walks to the
+stand (Fig. 5); index + middle open → yaw to face the can (Fig. 6); hand opened, then closed
+without the thumb → the Pincher to the can (Fig. 7), index + middle opened → the gripper
+closes, the can is lifted; left hand closed again → the A1 steps sideways into the open (Fig.
+8's sideways reading); left hand open; the operator turns towards the Aliengo; right hand
+closed → the Aliengo walks up to the A1 (Fig. 10); right hand closed without the thumb → the
+ViperX to the cap (Fig. 9), index + middle opened → its gripper closes, the cap is pulled up.
+With the task's ``final_moves`` (002 §IV's last sentences): the right hand opened, then closed
+again with the thumb (in) → the Aliengo steps 0.7 m sideways, to the A1's left, out of its path
+(a sideways velocity, as Fig. 10 charts); the right hand open, the left hand closed → the A1
+walks forward until its trunk is 0.9 m past the Aliengo's (the task counts it past at 0.575 m).
 
 **What the operator perceives** (:mod:`~bimanual_gym.policies.perception`'s
 :class:`VisualTracker`: a fixation every 0.3 s, 0.1 s visuomotor delay): the offsets that the
@@ -19,8 +23,10 @@ a relative judgement, far better than either absolute distance; our choice, the 
 fraction of :class:`VisionParams` applied to the gap), and each trunk's heading with a 1.5°
 error per fixation (ours). Three goals are set, once, from where a thing is at that moment (read
 from the observation: an oracle of that instant, as "lift it 12 cm from here" is): the lift's
-and the pull's (12 cm above the gripper) and the sideways walk's (0.6 m beside the trunk); the
-operator then steers to them through the tracked gaps.
+and the pull's (12 cm above the gripper) and the sideways walk's (0.6 m beside the trunk), and
+with the final moves two more, the Aliengo's sidestep (0.7 m beside its trunk) and the A1's
+walk past it (0.9 m beyond the Aliengo's trunk along the A1's perceived heading); the operator
+then steers to them through the tracked gaps.
 The gains μ of the law are the interface's (the operator has practised with them).
 
 **Human imperfection** (:class:`MocapOperatorParams`): postural tremor of the hands (1.5 mm,
@@ -411,3 +417,31 @@ class MocapOperator:
             "right", puller.base, seen("pull-viperx", lambda: up, vee, np.zeros), 0.015, 8.0
         )
         yield from self._release("right")
+        if env.task.config.final_moves:
+            yield from self._final_moves(picker, puller, trunk)
+
+    def _final_moves(self, picker, puller, trunk: Callable[[str], np.ndarray]) -> Iterator[None]:
+        """002 §IV after the cap (module docstring): the Aliengo sideways, the A1 forward."""
+        # 7. The Aliengo 0.7 m to the A1's left (its trunk line's side), right hand, thumb in.
+        yaw = self._heading(picker.base)
+        left = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+        aside = trunk(puller.base) + 0.7 * left
+        yield from self._drive_base(
+            "right",
+            puller.base,
+            lambda: self._see("aliengo-aside", aside - trunk(puller.base), aside),
+            0.03,
+            15.0,
+        )
+        # 8. The A1 forward past the Aliengo, "concluding the experiment" (002 §IV).
+        yaw = self._heading(picker.base)
+        forward = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        a1, aliengo = trunk(picker.base), trunk(puller.base)
+        past = a1 + forward * (float(forward @ (aliengo - a1)) + 0.9)
+        yield from self._drive_base(
+            "left",
+            picker.base,
+            lambda: self._see("a1-past", past - trunk(picker.base), past),
+            0.03,
+            20.0,
+        )
