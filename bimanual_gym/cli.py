@@ -9,7 +9,7 @@ bimanual-gym inspect datasets/pick --plot plots --rerun pick.rrd   figures, a Re
 bimanual-gym train datasets/pick --out runs/bc                behaviour cloning, evaluated
 bimanual-gym evaluate runs/bc/best                            seeded rollouts of a policy
 bimanual-gym calibrate --env bimanual_gym/CapRemoval-v0 --source lsl --out subject.json
-                                                              cued poses → the user's thresholds
+                                                              cued poses → the user's calibration
 """
 
 from __future__ import annotations
@@ -645,17 +645,19 @@ def build_parser() -> argparse.ArgumentParser:
         description="Guided calibration (docs/inputs.md): the cues one after the other, each "
         "announced with a countdown on stderr and then held; the source's frames of each hold "
         "(after --settle) are fitted to the user's parameters (CapRemoval's suit: per hand the "
-        "finger and thumb trigger thresholds), printed with their margins and written as the "
-        "gym.make keyword arguments that collect --env-kwargs takes. A pose that was not held "
-        "is refused and nothing is written. A recorded source (csv:/npz:) must follow the same "
-        "schedule (the frames --record wrote replay to the same calibration).",
+        "finger and thumb trigger thresholds; the Myo armbands' tasks: per arm the IMU "
+        "mounting, the EMG rest floor, a_max and the gesture channels), printed with their "
+        "margins and written as the gym.make keyword arguments that collect --env-kwargs "
+        "takes. A pose that was not held is refused and nothing is written. A recorded source "
+        "(csv:/npz:) must follow the same schedule (the frames --record wrote replay to the "
+        "same calibration).",
     )
     p.add_argument("--env", default="bimanual_gym/CapRemoval-v0", help="env id")
     p.add_argument(
         "--source",
         required=True,
         help="where the channels come from: csv:FILE / npz:FILE (a recorded cued session), "
-        "lsl (live); see docs/inputs.md",
+        "lsl (live: the streams collect --source lsl opens); see docs/inputs.md",
     )
     p.add_argument("--out", type=Path, required=True, help="JSON file of the env kwargs to write")
     p.add_argument("--countdown", type=float, default=3.0, help="announcement before a cue [s]")

@@ -190,9 +190,9 @@ def test_a_recording_shorter_than_the_schedule_and_an_env_without_a_plan_are_ref
     short = ChannelRecording(session.time[:300], session.values[:300], session.names)
     rc, out = _calibrate(tmp_path, short)
     assert rc == 1 and "the cued session takes 9.00 s" in capsys.readouterr().err
-    argv = ["calibrate", "--env", "bimanual_gym/BoxPickPlace-v0", "--source", "csv:x.csv"]
+    argv = ["calibrate", "--env", "bimanual_gym/ShelfBricks-v0", "--source", "csv:x.csv"]
     assert main([*argv, "--out", str(out)]) == 1
-    assert "MyoArmbands has no guided calibration" in capsys.readouterr().err
+    assert "KinectSkeleton has no guided calibration" in capsys.readouterr().err
 
 
 def test_the_python_function_takes_any_source_and_leaves_countdowns_out():
@@ -219,3 +219,113 @@ def test_the_python_function_takes_any_source_and_leaves_countdowns_out():
         )
     left = result.env_kwargs["operator"].thresholds["left"]
     assert 0.09 < left.finger_m[2] < 0.095
+
+
+# -- 000's armbands ---------------------------------------------------------------------------
+ARMBAND_ENV = "bimanual_gym/BoxPickPlace-v0"
+
+
+def _armband_session(env, mounting, stiffen=1.0):
+    """The simulated subject's cued armband session (the cues of ArmbandCalibration) on the
+    1 s countdown, 2 s hold schedule at 50 Hz: the IMUs read through ``mounting`` (askew), the
+    envelopes the subject's patterns with 10 % noise; during a countdown the previous pose.
+    ``stiffen``: the co-contraction's effort (0: never stiffened)."""
+    from bimanual_gym.inputs.calibration import DOWN, FORWARD, ArmbandCalibration
+    from bimanual_gym.interface.gestures import Gesture
+    from bimanual_gym.interface.myo_armbands import SEGMENTS
+    from bimanual_gym.policies import OperatorParams
+
+    subject, rng = OperatorParams(), np.random.default_rng(3)
+    rest_emg = np.full(8, subject.emg_rest)
+    pods = np.arange(8)
+
+    def held_motion(center_pod):  # a forearm motion centred on one pod (docs/inputs.md)
+        ring = np.minimum((pods - center_pod) % 8, (center_pod - pods) % 8)
+        return subject.emg_rest + 0.6 * subject.gesture_envelope * np.exp(-0.5 * ring**2 / 0.8)
+
+    poses = {  # cue: (segment orientations, upper-arm envelope, forearm envelope)
+        "forward": (FORWARD, rest_emg, subject.forearm_pattern(Gesture.REST)),
+        "down": (DOWN, rest_emg, subject.forearm_pattern(Gesture.REST)),
+        "stiffen": (FORWARD, rest_emg + stiffen * subject.upper_arm_gains(), rest_emg),
+        "rest": (FORWARD, rest_emg, subject.forearm_pattern(Gesture.REST)),
+        "fist": (FORWARD, rest_emg, subject.forearm_pattern(Gesture.FIST)),
+        "spread": (FORWARD, rest_emg, subject.forearm_pattern(Gesture.SPREAD)),
+        "wrist_flexion": (FORWARD, rest_emg, held_motion(2)),
+        "wrist_extension": (FORWARD, rest_emg, held_motion(6)),
+    }
+    names = env.action_names
+    index = {n: i for i, n in enumerate(names)}
+    countdown, hold = round(1.0 / env.dt), round(2.0 / env.dt)
+    rows, previous = [], "forward"
+    for cue in ArmbandCalibration.cues:
+        for k in range(countdown + hold):
+            segments, upper, fore = poses[previous if k < countdown else cue.name]
+            row = np.empty(len(names))
+            for side in ("left", "right"):
+                for seg in SEGMENTS:
+                    q = mounting.sensor_quat(np.array(segments[seg], dtype=float), seg)
+                    for a, v in zip("wxyz", q, strict=True):
+                        row[index[f"{side}/{seg}_imu/{a}"]] = v
+                for part, level in (("upper_arm", upper), ("forearm", fore)):
+                    noisy = level * (1.0 + 0.1 * rng.standard_normal(8))
+                    for i in range(8):
+                        row[index[f"{side}/{part}_emg/{i}"]] = max(noisy[i], 0.0)
+            rows.append(row)
+        previous = cue.name
+    return ChannelRecording(np.arange(len(rows)) * env.dt, np.array(rows), names)
+
+
+def _askew():
+    from bimanual_gym.geometry import axis_angle_to_quat
+    from bimanual_gym.interface.arm_kinematics import ImuMounting
+
+    return ImuMounting(
+        upper_arm_mount_quat_wxyz=tuple(axis_angle_to_quat([0, 0, 1], 0.4)),
+        forearm_mount_quat_wxyz=tuple(axis_angle_to_quat([1, 0, 0], -0.3)),
+        upper_arm_heading_rad=0.8,
+        forearm_heading_rad=-1.2,
+        hand_heading_rad=2.0,
+    )
+
+
+def test_the_armbands_guided_calibration_measures_the_mounting_and_the_emg(tmp_path, capsys):
+    from bimanual_gym.interface.gestures import Gesture
+
+    env = gym.make(ARMBAND_ENV).unwrapped
+    mounting = _askew()
+    path = write_channels(tmp_path / "cued.csv", _armband_session(env, mounting))
+    out = tmp_path / "subject.json"
+    argv = ["calibrate", "--env", ARMBAND_ENV, "--source", f"csv:{path}", "--out", str(out)]
+    assert main([*argv, *SCHEDULE]) == 0, capsys.readouterr().err
+    assert "cue 3/8: both arms stiffened" in capsys.readouterr().err
+    operator = load_env_kwargs(out)["operator"]
+    for side in ("left", "right"):
+        fitted = operator.arm(side).mounting
+        for seg, q in (("upper_arm", (1.0, 0, 0, 0)), ("forearm", (0.0, 1, 0, 0))):
+            reading = mounting.sensor_quat(np.array(q), seg)
+            assert abs(fitted.segment_quat(reading, seg) @ np.array(q)) > 0.999
+    # The calibrated env decodes the subject: relaxed s_a 0, a full co-contraction s_a ~1, the
+    # subject's fist a fist.
+    calibrated = gym.make(ARMBAND_ENV, operator=operator).unwrapped
+    calibrated.reset(seed=0)
+    session = _armband_session(calibrated, mounting)
+    steps = {"down": 290, "stiffen": 440, "fist": 740}  # late in each cue's hold (150 a cue)
+    for cue, k in steps.items():
+        for j in range(k - 40, k):
+            calibrated.step(session.values[j])
+        state = calibrated.operator_state["left"]
+        if cue == "down":
+            assert state.stiffness_index < 0.1
+        elif cue == "stiffen":
+            assert state.stiffness_index > 0.8
+        else:
+            assert state.gesture is Gesture.FIST
+
+
+def test_an_armband_session_without_the_co_contraction_is_refused(tmp_path, capsys):
+    env = gym.make(ARMBAND_ENV).unwrapped
+    path = write_channels(tmp_path / "cued.csv", _armband_session(env, _askew(), stiffen=0.0))
+    out = tmp_path / "subject.json"
+    argv = ["calibrate", "--env", ARMBAND_ENV, "--source", f"csv:{path}", "--out", str(out)]
+    assert main([*argv, *SCHEDULE]) == 1 and not out.exists()
+    assert "left arm: need 0 <= a_rest < a_max" in capsys.readouterr().err

@@ -23,11 +23,16 @@ fit, and a cue with fewer than 5 valid samples fails.
   :func:`~bimanual_gym.interface.mocap_triggers.calibrate_with_margins` per hand; it writes
   ``operator=MocapConfig(thresholds={"left": ..., "right": ...})`` (the other settings the
   interface's defaults).
-
-The Myo armbands (000) have a calibration too, but not one of held poses alone: a maximal
-co-contraction trial, the gesture trial at 200 Hz raw EMG and two IMU reference poses, recorded
-by the lab's logger and fitted by ``ArmCalibration.from_recordings`` (docs/inputs.md, "A real
-subject, step by step"); it is not a plan here.
+* :class:`~bimanual_gym.interface.myo_armbands.MyoArmbands` (000's armbands: BoxPickPlace,
+  BoxRotate, BoxTilt): :class:`ArmbandCalibration`, docs/inputs.md's "A real subject, step by
+  step" as held poses, both arms at once — arms stretched forward, palms down (IMU reference
+  pose 1); arms hanging down, relaxed (IMU reference pose 2, and the upper arms' rest floor);
+  a maximal co-contraction (a_max, 000 §IV-A); hands at rest, fist, fingers spread (000 §II-C's
+  gesture trial, labelled by the cue); wrist flexed, wrist extended (the "other motions" a real
+  forearm needs) — through ``ArmCalibration.from_recordings`` and ``calibrate_mounting``, on
+  the env's envelope channels at the operator rate (the settling is the schedule's, so
+  ``settle_samples=0``; a_max is the level each channel held for 0.2 s); it writes
+  ``operator=MyoConfig(left=..., right=...)``.
 """
 
 from __future__ import annotations
@@ -42,14 +47,24 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
+from bimanual_gym.channels import SIDES
+from bimanual_gym.geometry import axis_angle_to_quat, quat_mul
 from bimanual_gym.inputs.recording import ChannelRecording
 from bimanual_gym.inputs.source import ChannelSource, check_channel_names
+from bimanual_gym.interface.arm_kinematics import calibrate_mounting
+from bimanual_gym.interface.gestures import Gesture
 from bimanual_gym.interface.mocap_gloves import HANDS, MocapConfig, MocapGloves
 from bimanual_gym.interface.mocap_triggers import (
     FINGERS,
     MIN_HELD_FRACTION,
     TriggerCalibration,
     calibrate_with_margins,
+)
+from bimanual_gym.interface.myo_armbands import (
+    SEGMENTS,
+    ArmCalibration,
+    MyoArmbands,
+    MyoConfig,
 )
 
 
@@ -162,7 +177,116 @@ def _suit_report(found: Mapping[str, TriggerCalibration]) -> tuple[str, ...]:
     return tuple(lines)
 
 
-PLANS: dict[type, Callable[[], CuedCalibration]] = {MocapGloves: SuitCalibration}
+# The segments' world orientations in the two IMU reference poses (docs/inputs.md, "A real
+# subject, step by step"): arms stretched forward, palms down; hanging down (90° about y).
+FORWARD = {"upper_arm": (1.0, 0.0, 0.0, 0.0), "forearm": (1.0, 0.0, 0.0, 0.0), "hand": (0, 1, 0, 0)}
+DOWN = {s: quat_mul(axis_angle_to_quat([0, 1, 0], math.pi / 2), q) for s, q in FORWARD.items()}
+GESTURE_CUES = {"rest": Gesture.REST, "fist": Gesture.FIST, "spread": Gesture.SPREAD}
+A_MAX_HOLD_S = 0.2  # a_max: the level each channel held this long (docs/inputs.md)
+
+
+class ArmbandCalibration:
+    """000's armbands, per arm (module docstring)."""
+
+    cues = (
+        Cue("forward", "both arms stretched forward, palms down"),
+        Cue("down", "both arms hanging down, relaxed"),
+        Cue("stiffen", "both arms stiffened as hard as you can (co-contract, do not move)"),
+        Cue("rest", "forearms relaxed, hands at rest"),
+        Cue("fist", "both hands in a fist"),
+        Cue("spread", "both hands' fingers spread"),
+        Cue("wrist_flexion", "both wrists flexed (palms towards the forearms)"),
+        Cue("wrist_extension", "both wrists extended (backs of the hands up)"),
+    )
+
+    def __init__(self, sample_period_s: float) -> None:
+        self.sample_period_s = sample_period_s
+
+    def fit(self, frames: Mapping[str, np.ndarray], names: Sequence[str]) -> CalibrationResult:
+        index = {n: i for i, n in enumerate(names)}
+        found = {}
+        for side in SIDES:
+
+            def cols(prefix: str, axes: Sequence[str]) -> list[int]:
+                return [index[f"{prefix}/{a}"] for a in axes]
+
+            upper = cols(f"{side}/upper_arm_emg", [str(i) for i in range(8)])
+            fore = cols(f"{side}/forearm_emg", [str(i) for i in range(8)])
+            imu = {seg: cols(f"{side}/{seg}_imu", "wxyz") for seg in SEGMENTS}
+            try:
+                readings = {
+                    pose: {seg: _mean_quat(pose, frames[pose][:, imu[seg]]) for seg in SEGMENTS}
+                    for pose in ("forward", "down")
+                }
+                mounting = calibrate_mounting(
+                    readings["forward"], FORWARD, (readings["down"], DOWN)
+                )
+                gestures = [_finite(cue, frames[cue][:, fore]) for cue in GESTURE_CUES]
+                labels = np.concatenate(
+                    [
+                        np.full(len(g), int(label))
+                        for g, label in zip(gestures, GESTURE_CUES.values(), strict=True)
+                    ]
+                )
+                found[side] = ArmCalibration.from_recordings(
+                    _finite("stiffen", frames["stiffen"][:, upper]),
+                    np.vstack(gestures),
+                    labels,
+                    mounting,
+                    settle_samples=0,
+                    a_max_hold_samples=max(1, round(A_MAX_HOLD_S / self.sample_period_s)),
+                    rest_upper_arm_emg=_finite("down", frames["down"][:, upper]),
+                    other_motions=[
+                        _finite(cue, frames[cue][:, fore])
+                        for cue in ("wrist_flexion", "wrist_extension")
+                    ],
+                )
+            except ValueError as exc:
+                raise ValueError(f"{side} arm: {exc}") from None
+        config = MyoConfig(left=found["left"], right=found["right"])
+        return CalibrationResult({"operator": config}, _armband_report(found))
+
+
+def _finite(cue: str, x: np.ndarray) -> np.ndarray:
+    """The cue's samples without a non-finite value (dropouts); at least 5."""
+    x = x[np.all(np.isfinite(x), axis=1)]
+    if len(x) < 5:
+        raise ValueError(f"the {cue} cue has {len(x)} valid samples, at least 5 needed")
+    return x
+
+
+def _mean_quat(cue: str, q: np.ndarray) -> np.ndarray:
+    """The mean orientation of a held pose's quaternion samples (signs aligned to the first)."""
+    q = _finite(cue, q)
+    q = q * np.where(q @ q[0] < 0.0, -1.0, 1.0)[:, None]
+    mean = q.mean(axis=0)
+    return mean / np.linalg.norm(mean)
+
+
+def _armband_report(found: Mapping[str, ArmCalibration]) -> tuple[str, ...]:
+    lines = []
+    for side, c in found.items():
+        g, m = c.gestures, c.mounting
+        lines.append(
+            f"{side}: upper arm a_rest {c.a_rest:.4g}, a_max {c.a_max:.4g} (margin "
+            f"{c.a_max - c.a_rest:.4g}); forearm close channel {g.close_channel}, extend "
+            f"channel {g.extend_channel}, th_min {g.th_min:.4g}, th_max {g.th_max:.4g}, "
+            f"{len(g.other_patterns)} other motions"
+        )
+        lines.append(
+            f"{side}: IMU headings "
+            + ", ".join(
+                f"{seg} {math.degrees(getattr(m, f'{seg}_heading_rad')):.1f}°" for seg in SEGMENTS
+            )
+        )
+    lines.append("(full-scale envelope units; docs/inputs.md, 'A real subject, step by step')")
+    return tuple(lines)
+
+
+PLANS: dict[type, Callable[[gym.Env], CuedCalibration]] = {
+    MocapGloves: lambda env: SuitCalibration(),
+    MyoArmbands: lambda env: ArmbandCalibration(float(env.unwrapped.dt)),
+}
 
 
 def plan_for(env: gym.Env) -> CuedCalibration:
@@ -172,11 +296,9 @@ def plan_for(env: gym.Env) -> CuedCalibration:
     if plan is None:
         have = ", ".join(c.__name__ for c in PLANS)
         raise ValueError(
-            f"{type(interface).__name__} has no guided calibration (interfaces with one: "
-            f"{have}); the Myo armbands are calibrated from their trials as docs/inputs.md, "
-            "'A real subject, step by step', says"
+            f"{type(interface).__name__} has no guided calibration (interfaces with one: {have})"
         )
-    return plan()
+    return plan(env)
 
 
 def _stderr(line: str) -> None:
