@@ -49,14 +49,18 @@ def _check_env_id(env_id: str) -> None:
         raise CliError(f"unknown env {env_id!r}; available: {', '.join(bimanual_gym.env_ids())}")
 
 
-def _open_source(spec: str, args: argparse.Namespace | None = None):
-    """A channel source from ``--source``: a CSV / NPZ recording, ``lsl`` or ``gamepad``."""
+def _open_source(spec: str, args: argparse.Namespace | None, env):
+    """A channel source for ``env`` from ``--source``: a CSV / NPZ recording, a BVH file
+    (converted for the env's interface), ``lsl`` (the env's streams), ``gamepad`` or
+    ``spacemouse``."""
     from bimanual_gym import inputs
 
     kind, _, arg = spec.partition(":")
+    names = env.unwrapped.action_names
+    max_age = getattr(args, "max_age", inputs.source.DEFAULT_MAX_AGE_S)
+    if kind in ("csv", "npz", "bvh") and not arg:
+        raise CliError(f"--source {kind}: needs a file, e.g. {kind}:session.{kind}")
     if kind in ("csv", "npz"):
-        if not arg:
-            raise CliError(f"--source {kind}: needs a file, e.g. {kind}:session.{kind}")
         _require_file(
             Path(arg),
             f"--source {spec}",
@@ -65,20 +69,59 @@ def _open_source(spec: str, args: argparse.Namespace | None = None):
         )
         return inputs.RecordingSource(
             arg,
-            max_age_s=getattr(args, "max_age", inputs.source.DEFAULT_MAX_AGE_S),
+            max_age_s=max_age,
             raw_emg=getattr(args, "raw_emg", False),
             ignore_unknown=getattr(args, "ignore_unknown_columns", False),
         )
+    if kind == "bvh":
+        from bimanual_gym.inputs import bvh
+
+        _require_file(Path(arg), f"--source {spec}", "a BVH motion-capture file (docs/inputs.md)")
+        if bvh.converter_for(names) is None:
+            envs = _envs_taking(bvh.converter_for)
+            raise CliError(f"--source bvh: no BVH converter for {env.spec.id}; {envs}")
+        try:
+            motion = bvh.read_bvh(arg)
+            recording = bvh.bvh_recording(motion, names, unit_m=getattr(args, "bvh_unit", 0.01))
+        except ValueError as exc:
+            raise CliError(f"--source {spec}: {exc}") from None
+        return inputs.RecordingSource(recording, max_age_s=max_age)
     if kind == "lsl":
-        return inputs.LslSource(inputs.myo_streams(emg=arg or "raw"))
+        from bimanual_gym.inputs.lsl_sets import lsl_streams_for
+
+        streams = lsl_streams_for(names, arg)
+        if streams is None:
+            envs = _envs_taking(lsl_streams_for)
+            raise CliError(f"--source lsl: no LSL streams for {env.spec.id}; {envs}")
+        return inputs.LslSource(streams, env.unwrapped.interface.layout)
     if kind == "gamepad":
         return inputs.gamepad_source(int(arg or 0))
     if kind == "spacemouse":
         return inputs.spacemouse_source()
+    if kind == "webcam":  # MediaPipe on an OpenCV camera: ShelfBricks' Kinect channels
+        from bimanual_gym.inputs.webcam import webcam_source
+
+        return webcam_source(int(arg or 0))
     raise CliError(
-        f"unknown source {spec!r}; sources: scripted, csv:FILE, npz:FILE, "
-        "lsl[:raw|envelope], gamepad[:INDEX], spacemouse"
+        f"unknown source {spec!r}; sources: scripted, csv:FILE, npz:FILE, bvh:FILE, "
+        "lsl[:raw|envelope], gamepad[:INDEX], spacemouse, webcam[:INDEX]"
     )
+
+
+def _envs_taking(chooser) -> str:
+    """The registered envs for whose action channels ``chooser`` (the BVH converter or the
+    LSL streams, chosen by the channels) finds something."""
+    import gymnasium as gym
+
+    import bimanual_gym
+
+    envs = []
+    for env_id in bimanual_gym.env_ids():
+        env = gym.make(env_id)
+        if chooser(env.unwrapped.action_names) is not None:
+            envs.append(env_id)
+        env.close()
+    return f"envs with one: {', '.join(envs)}"
 
 
 def _collect_from_source(args: argparse.Namespace, env, source) -> int:
@@ -194,9 +237,10 @@ def _collect(args: argparse.Namespace) -> int:
         return _collect_scripted(args, env_kwargs)
     if args.workers != 1 or args.ray_address is not None or args.dataset is not None:
         raise CliError("--workers, --ray-address and --dataset are for --source scripted")
-    source = _open_source(args.source, args)
+    env = make_env(args.env, None, args.strategy, **env_kwargs)
+    source = _open_source(args.source, args, env)
     env = SessionRecorder(
-        make_env(args.env, None, args.strategy, **env_kwargs),
+        env,
         args.out,
         camera=args.camera,
         width=args.width,
@@ -480,6 +524,15 @@ def runner_arguments(parser: argparse.ArgumentParser) -> None:
     add_arguments(parser)
 
 
+def _strategies_help() -> str:
+    """Every registered family's strategies, the default first: ``box: dual-arm, single-arm;
+    ...`` (the families register on importing the package)."""
+    import bimanual_gym  # noqa: F401
+    from bimanual_gym.envs.registry import families
+
+    return "; ".join(f"{f.name}: {', '.join(s.name for s in f.strategies)}" for f in families())
+
+
 def build_parser() -> argparse.ArgumentParser:
     from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S
 
@@ -501,16 +554,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--strategy",
         default=None,
-        help="armband tasks: dual-arm or single-arm (000 §III); haptic-device tasks: "
-        "assisted or unassisted (003 §IV-C); none: the env's default (dual-arm, assisted)",
+        help=f"the simulated operator's strategy, per task family ({_strategies_help()}); "
+        "none: the env's family's first",
     )
     p.add_argument(
         "--source",
         default="scripted",
         help="where the operator channels come from: scripted (the simulated "
-        "operator), csv:FILE / npz:FILE (a channel recording), lsl[:raw|envelope]"
-        " (Lab Streaming Layer Myo streams), gamepad[:INDEX], spacemouse; "
-        "see docs/inputs.md",
+        "operator), csv:FILE / npz:FILE (a channel recording), bvh:FILE (motion capture, "
+        "converted for the env's interface: the Kinect skeleton of ShelfBricks or the suit of "
+        "CapRemoval; --bvh-unit), lsl[:raw|envelope] (Lab Streaming Layer: the Myo streams, "
+        "raw or envelope EMG, of the armband envs; the suit's streams of CapRemoval), "
+        "gamepad[:INDEX], spacemouse, webcam[:INDEX] (MediaPipe as ShelfBricks' Kinect; "
+        "the [webcam] extra); see docs/inputs.md",
+    )
+    p.add_argument(
+        "--bvh-unit", type=float, default=0.01, help="bvh source: metres per BVH unit (cm: 0.01)"
     )
     p.add_argument(
         "--seconds",
@@ -542,7 +601,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-age",
         type=float,
         default=DEFAULT_MAX_AGE_S,
-        help="csv/npz source: a channel's sample older than this [s] is missing (0 passes "
+        help="csv/npz/bvh source: a channel's sample older than this [s] is missing (0 passes "
         "every missing cell on as a dropout)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the first new episode")
