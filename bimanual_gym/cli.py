@@ -439,7 +439,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     env = gym.make(args.env)
     plan_for(env)  # an env without a guided calibration fails before a source is opened
     schedule = CueSchedule(countdown_s=args.countdown, hold_s=args.hold, settle_s=args.settle)
-    source = _open_source(args.source, args)
+    source = _open_source(args.source, args, env)
     try:
         result, frames = run_calibration(env, source, schedule)
     finally:
@@ -709,14 +709,14 @@ def build_parser() -> argparse.ArgumentParser:
         "margins and written as the gym.make keyword arguments that collect --env-kwargs "
         "takes. A pose that was not held is refused and nothing is written. A recorded source "
         "(csv:/npz:) must follow the same schedule (the frames --record wrote replay to the "
-        "same calibration).",
+        "same calibration with --max-age 0).",
     )
     p.add_argument("--env", default="bimanual_gym/CapRemoval-v0", help="env id")
     p.add_argument(
         "--source",
         required=True,
         help="where the channels come from: csv:FILE / npz:FILE (a recorded cued session), "
-        "lsl (live: the streams collect --source lsl opens); see docs/inputs.md",
+        "bvh:FILE, lsl (live: the env's streams, as for collect); see docs/inputs.md",
     )
     p.add_argument("--out", type=Path, required=True, help="JSON file of the env kwargs to write")
     p.add_argument("--countdown", type=float, default=3.0, help="announcement before a cue [s]")

@@ -160,7 +160,7 @@ def test_a_cued_session_gives_the_subjects_thresholds_through_gym_make(tmp_path,
     again.mkdir()
     seen = tmp_path / "seen.csv"
     argv = ["calibrate", "--env", ENV_ID, "--source", f"csv:{seen}", "--out", str(again / "s.json")]
-    assert main([*argv, *SCHEDULE]) == 0
+    assert main([*argv, *SCHEDULE, "--max-age", "0"]) == 0
     assert (again / "s.json").read_text() == out.read_text()
 
 
@@ -329,3 +329,43 @@ def test_an_armband_session_without_the_co_contraction_is_refused(tmp_path, caps
     argv = ["calibrate", "--env", ARMBAND_ENV, "--source", f"csv:{path}", "--out", str(out)]
     assert main([*argv, *SCHEDULE]) == 1 and not out.exists()
     assert "left arm: need 0 <= a_rest < a_max" in capsys.readouterr().err
+
+
+def test_a_live_cued_session_over_lsl_and_its_record_replay_to_the_same_calibration(
+    pylsl, tmp_path, monkeypatch, capsys
+):
+    """``--source lsl`` (the suit's streams, on the loopback: each read first pushes the
+    session's frame of that instant), paced by the wall clock; the frames it read, written by
+    ``--record``, give the same JSON bit for bit."""
+    from bimanual_gym import inputs
+    from bimanual_gym.inputs.mocap import mocap_streams
+
+    env = _env()
+    session = _cued_session(env)
+    streams = mocap_streams()
+    outlets = {
+        s.name: pylsl.StreamOutlet(
+            pylsl.StreamInfo(s.name, s.type, len(s.channels), 60.0, pylsl.cf_double64, s.name)
+        )
+        for s in streams
+    }
+    index = {n: i for i, n in enumerate(env.action_names)}
+
+    def push(t: float) -> None:
+        frame = session.values[min(round(t / env.dt), len(session.time) - 1)]
+        for s in streams:
+            outlets[s.name].push_sample(frame[[index[c] for c in s.channels]].tolist())
+
+    read = inputs.LslSource.read
+    monkeypatch.setattr(inputs.LslSource, "read", lambda self, t=0.0: (push(t), read(self, t))[1])
+    live, seen = tmp_path / "live.json", tmp_path / "seen.csv"
+    argv = ["calibrate", "--env", ENV_ID, "--source", "lsl", "--out", str(live)]
+    assert main([*argv, *SCHEDULE, "--record", str(seen)]) == 0, capsys.readouterr().err
+    thresholds = load_env_kwargs(live)["operator"].thresholds
+    for hand in HANDS:
+        mid = (np.array(SUBJECT[hand]["open"]) + SUBJECT[hand]["fist"]) / 2
+        np.testing.assert_allclose(thresholds[hand].finger_m, mid, atol=0.002)
+    again = tmp_path / "again.json"
+    argv = ["calibrate", "--env", ENV_ID, "--source", f"csv:{seen}", "--out", str(again)]
+    assert main([*argv, *SCHEDULE, "--max-age", "0"]) == 0  # its dropouts passed on as read
+    assert again.read_text() == live.read_text()

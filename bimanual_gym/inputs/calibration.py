@@ -6,14 +6,14 @@ keyword arguments (``bimanual-gym calibrate``; docs/inputs.md, "Guided calibrati
 (``countdown_s``, the pose announced, a count printed every second) and then the hold
 (``hold_s``); of each hold the first ``settle_s`` is left out (the operator's reaction and the
 fingers still moving: they belong to neither pose). Cue i's hold runs from
-``i (countdown_s + hold_s) + countdown_s`` to ``(i + 1)(countdown_s + hold_s)`` [s] after the
-start, on the source's clock (operator step k at ``k·dt``); those are the **cue times** a
-recording of a cued session is cut at, so a recording made under the same schedule (the frames
-this module saw, written by ``--record``, or any CSV / NPZ channel recording laid out so)
-replays to the same calibration bit for bit. A live source is read once per operator period by
-the wall clock, as :func:`~bimanual_gym.inputs.source.drive` reads it; a recorded one as fast
-as it goes. Frames are whatever the source gives: a NaN sample (a dropout) is left out by the
-fit, and a cue with fewer than 5 valid samples fails.
+i·(countdown_s + hold_s) + countdown_s to (i + 1)·(countdown_s + hold_s) [s] after the start,
+on the source's clock (operator step k at ``k·dt``): those are the **cue times** a recording of
+a cued session is cut at. A recording made under the same schedule — the frames this module
+saw, written by ``--record`` and read back with ``max_age_s=0``, or any CSV / NPZ channel
+recording laid out so — replays to the same calibration bit for bit. A live source is read once
+per operator period by the wall clock, as :func:`~bimanual_gym.inputs.source.drive` reads it; a
+recorded one as fast as it goes. Frames are whatever the source gives: a NaN sample (a dropout)
+is left out by the fit, and a cue with fewer than 5 valid samples fails.
 
 **Which interfaces**: those with a plan here (:data:`PLANS`, keyed by the interface's class):
 
