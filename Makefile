@@ -1,13 +1,14 @@
 # The README's two commands: `make demo` (main job) and `make test`. Both set everything up.
 #
 # Dependencies (core + the [dev] extra: tests, lerobot, LSL, gamepad) go into a virtual environment cached
-# outside the clone, keyed on the dependency spec (pyproject.toml + constraints.txt), so a fresh
-# clone reuses it; building it once takes about 5 minutes and 8.5 GB (lerobot brings a CUDA
+# outside the clone, keyed on the dependency spec (the requirements of core + [dev] that
+# pyproject.toml lists, and constraints.txt: an edit elsewhere in pyproject.toml, or to an extra
+# [dev] does not take, keeps the environment), so a fresh clone reuses it; building it once takes about 5 minutes and 8.5 GB (lerobot brings a CUDA
 # build of torch). The package itself is installed in editable mode from the current clone on
 # every run (a second or two).
 
 PYTHON ?= python3
-SPEC_HASH := $(shell cat pyproject.toml constraints.txt | sha256sum | cut -c1-16)
+SPEC_HASH := $(shell { $(PYTHON) scripts/list_requirements.py dev; cat constraints.txt; } | sha256sum | cut -c1-16)
 VENV ?= $(HOME)/.cache/bimanual_gym/venv-$(SPEC_HASH)
 BIN := $(VENV)/bin
 # No MUJOCO_GL here: without a display, import bimanual_gym picks EGL or OSMesa itself (a
@@ -17,11 +18,12 @@ BIN := $(VENV)/bin
 
 # The first build says what it does and shows pip's progress (a line per package collected and
 # downloaded, a bar on a terminal); later runs find the environment and skip this.
-$(VENV)/.deps-installed: pyproject.toml constraints.txt
+# No prerequisites: the environment's name is its spec's hash, so one that exists is current.
+$(VENV)/.deps-installed:
 	@echo "bimanual_gym: building the dependency environment in $(VENV)"
 	@echo "  (core + [dev]: tests, lerobot with a CUDA build of torch, LSL, gamepad; about 8.5 GB,"
 	@echo "  usually 5 minutes, longer on a slow connection; done once, reused by every clone"
-	@echo "  until pyproject.toml or constraints.txt change)"
+	@echo "  until the [dev] requirements or constraints.txt change)"
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip setuptools wheel
 	@echo "bimanual_gym: installing the dependencies (pip's progress follows)"
