@@ -196,8 +196,8 @@ def _env_kwargs(path: Path | None, env_id: str) -> dict:
         )
     if "operator" in valid and "operator" not in kwargs:
         print(
-            f"bimanual-gym: note: {path} has no 'operator': the armbands are calibrated for the "
-            "simulated subject",
+            f"bimanual-gym: note: {path} has no 'operator': the interface keeps its defaults "
+            "(calibrated for the simulated subject; `bimanual-gym calibrate` fits a person)",
             file=sys.stderr,
         )
     return kwargs
