@@ -20,8 +20,9 @@ import argparse
 import json
 from pathlib import Path
 
-from bimanual_gym.baselines.sb3 import task_name
+from bimanual_gym.baselines.sb3 import EVAL_SEED0, task_name
 from bimanual_gym.learning.train import TEST_SEED as BC_TEST_SEED0
+from bimanual_gym.learning.train import TrainConfig
 
 METRICS = {
     "BoxPickPlace": ("contact_time_s", "left/normal_force_var", "right/normal_force_var"),
@@ -59,7 +60,7 @@ def rl_rows(root: Path) -> list[tuple[str, str]]:
                 task,
                 f"| {task} | RL: {c['algo'].upper()} (task-space action) | its own rollouts | "
                 f"{r['steps']:,} env steps, {r['train_wall_s'] / 60:.0f} min | "
-                f"seeds 10000+, {c['episode_s']:g} s | "
+                f"seeds {EVAL_SEED0}+, {c['episode_s']:g} s | "
                 f"{_rate(k, f['episodes'], f['success_ci95'])} | "
                 f"{_metrics(task, f['metrics_mean'])} |",
             )
@@ -73,7 +74,8 @@ def rl_rows(root: Path) -> list[tuple[str, str]]:
                 (
                     task,
                     f"| {task} | scripted operator ({s['strategy']}) | — | — | "
-                    f"seeds 10000+, {horizon:g} s | {_rate(k, s['episodes'], s['success_ci95'])} | "
+                    f"seeds {EVAL_SEED0}+, {horizon:g} s | "
+                    f"{_rate(k, s['episodes'], s['success_ci95'])} | "
                     f"{_metrics(task, s['metrics_mean'])} |",
                 )
             )
@@ -82,11 +84,18 @@ def rl_rows(root: Path) -> list[tuple[str, str]]:
 
 def bc_row(task: str, run: Path) -> str:
     """A BC policy's test evaluation as a row: a ``bimanual-gym train`` folder (its
-    ``results.json`` holds the test) or an ``evaluate --out`` folder (one row per checkpoint;
-    the first)."""
+    ``results.json`` holds the test) or an ``evaluate --out`` folder of one checkpoint (its
+    ``results.json``: one row per checkpoint evaluated, at the default episode cut)."""
     results = json.loads((run / "results.json").read_text())
-    t = results[0] if isinstance(results, list) else results["test"]
-    seeds = f"seeds {t['seeds'][0]}-{t['seeds'][-1]}, 2 x longest demo"
+    if isinstance(results, list):
+        if len(results) != 1:
+            raise SystemExit(f"{run}: evaluated {len(results)} checkpoints; pass a folder of one")
+        t, step_factor = results[0], TrainConfig.step_factor
+    else:
+        t, step_factor = results["test"], results["config"]["step_factor"]
+    if not t["episodes"]:
+        raise SystemExit(f"{run}: no test episodes")
+    seeds = f"seeds {t['seeds'][0]}-{t['seeds'][-1]}, {step_factor:g} x longest demo"
     return (
         f"| {task} | BC: {t['name']} ({t['target']}) | {t['demos']} demos | {t['train']} | "
         f"{seeds} | {_rate(t['successes'], t['episodes'], t['ci95'])} | "
@@ -116,7 +125,11 @@ def main() -> None:
     )
     parser.add_argument("--rl", type=Path, help="folder of scripts/train_sb3.py runs")
     parser.add_argument(
-        "--bc", nargs="*", default=[], metavar="TASK=RUN", help="bimanual-gym train runs"
+        "--bc",
+        nargs="*",
+        default=[],
+        metavar="TASK=RUN",
+        help="bimanual-gym train --out folders, or evaluate --out folders of one checkpoint",
     )
     parser.add_argument(
         "--scripted",

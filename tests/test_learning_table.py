@@ -45,7 +45,7 @@ def test_one_table_of_rl_bc_and_scripted(tmp_path):
     _write(
         bc / "results.json",
         {
-            "config": {"policy": "act", "target": "autonomy", "fixed_stiffness": True},
+            "config": {"policy": "act", "target": "autonomy", "step_factor": 2.0},
             "test": {
                 "name": "act fixed K",
                 "target": "autonomy",
