@@ -3,14 +3,15 @@ Cartesian impedance (000 §IV-B). Its envs, simulated operator and dataset metad
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import gymnasium as gym
 
 from bimanual_gym.control.impedance import ImpedanceConfig
-from bimanual_gym.envs.box_pick_place import BoxPickPlace, BoxPickPlaceConfig
-from bimanual_gym.envs.box_rotate import BoxRotate, BoxRotateConfig
-from bimanual_gym.envs.box_tilt import BoxTilt, BoxTiltConfig
+from bimanual_gym.envs.box_pick_place import BoxPickPlace
+from bimanual_gym.envs.box_rotate import BoxRotate
+from bimanual_gym.envs.box_tilt import BoxTilt
 from bimanual_gym.envs.registry import EnvEntry, Strategy, TaskFamily, register_family
 from bimanual_gym.envs.teleop_env import Task, TeleopEnv
 from bimanual_gym.interface.myo_armbands import MyoArmbands, MyoConfig
@@ -18,59 +19,45 @@ from bimanual_gym.interface.myo_armbands import MyoArmbands, MyoConfig
 FAMILY = "myo"  # the name the strategies (and the command line) know the family by
 
 
-def _myo_env(
-    task: Task,
-    operator: MyoConfig | None,
-    impedance: ImpedanceConfig | None,
-    render_mode: str | None,
-    width: int,
-    height: int,
-) -> TeleopEnv:
-    """A 000 task with three Myo armbands per arm and independent dual-arm tele-impedance."""
-    return TeleopEnv(
-        task,
-        MyoArmbands(operator),
-        controller=impedance,
-        render_mode=render_mode,
-        width=width,
-        height=height,
+C = TypeVar("C")  # a task's config class
+
+
+def _armband_factory(
+    name: str, task_class: Callable[[C | None], Task], section: str
+) -> Callable[..., TeleopEnv]:
+    """The gym entry point ``name`` of one 000 task: ``task_class`` made from its config (None:
+    the defaults), three Myo armbands per arm and independent dual-arm tele-impedance. The three
+    box tasks differ only in the task, so their entry points are made here, not written thrice."""
+
+    def make(
+        task: C | None = None,
+        operator: MyoConfig | None = None,
+        impedance: ImpedanceConfig | None = None,
+        render_mode: str | None = None,
+        width: int = 320,
+        height: int = 240,
+    ) -> TeleopEnv:
+        return TeleopEnv(
+            task_class(task),
+            MyoArmbands(operator),
+            controller=impedance,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+        )
+
+    # A module-level name (pickle and gym's "module:function" entry points find it by it).
+    make.__name__ = make.__qualname__ = name
+    make.__doc__ = (
+        f"000 {section}: ``{task_class.__name__}`` with three Myo armbands per arm and "
+        "independent dual-arm tele-impedance."
     )
+    return make
 
 
-def make_box_pick_place(
-    task: BoxPickPlaceConfig | None = None,
-    operator: MyoConfig | None = None,
-    impedance: ImpedanceConfig | None = None,
-    render_mode: str | None = None,
-    width: int = 320,
-    height: int = 240,
-) -> TeleopEnv:
-    """000 §IV-B.1 with three Myo armbands per arm and independent dual-arm tele-impedance."""
-    return _myo_env(BoxPickPlace(task), operator, impedance, render_mode, width, height)
-
-
-def make_box_rotate(
-    task: BoxRotateConfig | None = None,
-    operator: MyoConfig | None = None,
-    impedance: ImpedanceConfig | None = None,
-    render_mode: str | None = None,
-    width: int = 320,
-    height: int = 240,
-) -> TeleopEnv:
-    """000 §IV-B.2 with three Myo armbands per arm and independent dual-arm tele-impedance."""
-    return _myo_env(BoxRotate(task), operator, impedance, render_mode, width, height)
-
-
-def make_box_tilt(
-    task: BoxTiltConfig | None = None,
-    operator: MyoConfig | None = None,
-    impedance: ImpedanceConfig | None = None,
-    render_mode: str | None = None,
-    width: int = 320,
-    height: int = 240,
-) -> TeleopEnv:
-    """000 §IV-B.3 with three Myo armbands per arm and independent dual-arm tele-impedance."""
-    return _myo_env(BoxTilt(task), operator, impedance, render_mode, width, height)
+make_box_pick_place = _armband_factory("make_box_pick_place", BoxPickPlace, "§IV-B.1")
+make_box_rotate = _armband_factory("make_box_rotate", BoxRotate, "§IV-B.2")
+make_box_tilt = _armband_factory("make_box_tilt", BoxTilt, "§IV-B.3")
 
 
 def scripted_operator(env: gym.Env, strategy: Strategy, seed: int, params: Any = None):

@@ -3,6 +3,7 @@ Baxter under kinematic PID (003 §IV-V). Its envs, simulated operator and datase
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -25,90 +26,65 @@ def whiteboard_omni_config(
     return OmniConfig.centred_at(right_start(subtasks), signs)
 
 
-def _whiteboard_env(
-    subtasks: tuple[str, ...],
-    task: WhiteboardConfig | None,
-    falcon: FalconConfig | None,
-    omni: OmniConfig | None,
-    controller: KinematicConfig | None,
-    render_mode: str | None,
-    width: int,
-    height: int,
-    sample_period_s: float,
-) -> TeleopEnv:
-    """A 003 task: Baxter under kinematic PID, the Falcon on the left arm, the Omni on the right."""
-    if task is None:
-        task = WhiteboardConfig(subtasks=subtasks)
-    elif task.subtasks != subtasks:
-        raise ValueError(f"this env's subtasks are {subtasks}, the config has {task.subtasks}")
-    whiteboard = Whiteboard(task)
-    omni = omni if omni is not None else whiteboard_omni_config(subtasks)
-    return TeleopEnv(
-        whiteboard,
-        HapticDevices(
-            falcon, omni, tool_force=whiteboard.tool_force_world, sample_period_s=sample_period_s
-        ),
-        controller=controller,
-        render_mode=render_mode,
-        width=width,
-        height=height,
-    )
+def _whiteboard_factory(
+    name: str, subtasks: tuple[str, ...], summary: str
+) -> Callable[..., TeleopEnv]:
+    """The gym entry point ``name`` of the 003 task of ``subtasks``: Baxter under kinematic
+    PID, the Falcon on the left arm, the Omni on the right (its map centred on the task's start
+    posture unless given). The three whiteboard tasks differ only in their subtasks, so their
+    entry points are made here, not written thrice."""
+
+    def make(
+        task: WhiteboardConfig | None = None,
+        falcon: FalconConfig | None = None,
+        omni: OmniConfig | None = None,
+        controller: KinematicConfig | None = None,
+        render_mode: str | None = None,
+        width: int = 320,
+        height: int = 240,
+        sample_period_s: float = HAPTIC_SAMPLE_PERIOD_S,
+    ) -> TeleopEnv:
+        if task is None:
+            task = WhiteboardConfig(subtasks=subtasks)
+        elif task.subtasks != subtasks:
+            raise ValueError(f"this env's subtasks are {subtasks}, the config has {task.subtasks}")
+        whiteboard = Whiteboard(task)
+        omni = omni if omni is not None else whiteboard_omni_config(subtasks)
+        return TeleopEnv(
+            whiteboard,
+            HapticDevices(
+                falcon,
+                omni,
+                tool_force=whiteboard.tool_force_world,
+                sample_period_s=sample_period_s,
+            ),
+            controller=controller,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+        )
+
+    # A module-level name (pickle and gym's "module:function" entry points find it by it).
+    make.__name__ = make.__qualname__ = name
+    make.__doc__ = summary
+    return make
 
 
-def make_whiteboard_pose(
-    task: WhiteboardConfig | None = None,
-    falcon: FalconConfig | None = None,
-    omni: OmniConfig | None = None,
-    controller: KinematicConfig | None = None,
-    render_mode: str | None = None,
-    width: int = 320,
-    height: int = 240,
-    sample_period_s: float = HAPTIC_SAMPLE_PERIOD_S,
-) -> TeleopEnv:
-    """003 T1: place the whiteboard at the reference pose with the Falcon."""
-    return _whiteboard_env(
-        ("pose",), task, falcon, omni, controller, render_mode, width, height, sample_period_s
-    )
-
-
-def make_whiteboard_wipe(
-    task: WhiteboardConfig | None = None,
-    falcon: FalconConfig | None = None,
-    omni: OmniConfig | None = None,
-    controller: KinematicConfig | None = None,
-    render_mode: str | None = None,
-    width: int = 320,
-    height: int = 240,
-    sample_period_s: float = HAPTIC_SAMPLE_PERIOD_S,
-) -> TeleopEnv:
-    """003 T2: wipe the pattern off the board (held at the reference pose) with the Omni."""
-    return _whiteboard_env(
-        ("wipe",), task, falcon, omni, controller, render_mode, width, height, sample_period_s
-    )
-
-
-def make_whiteboard_clean(
-    task: WhiteboardConfig | None = None,
-    falcon: FalconConfig | None = None,
-    omni: OmniConfig | None = None,
-    controller: KinematicConfig | None = None,
-    render_mode: str | None = None,
-    width: int = 320,
-    height: int = 240,
-    sample_period_s: float = HAPTIC_SAMPLE_PERIOD_S,
-) -> TeleopEnv:
-    """003 T1 then T2 with both devices: place the board, then wipe it."""
-    return _whiteboard_env(
-        ("pose", "wipe"),
-        task,
-        falcon,
-        omni,
-        controller,
-        render_mode,
-        width,
-        height,
-        sample_period_s,
-    )
+make_whiteboard_pose = _whiteboard_factory(
+    "make_whiteboard_pose",
+    ("pose",),
+    "003 T1: place the whiteboard at the reference pose with the Falcon.",
+)
+make_whiteboard_wipe = _whiteboard_factory(
+    "make_whiteboard_wipe",
+    ("wipe",),
+    "003 T2: wipe the pattern off the board (held at the reference pose) with the Omni.",
+)
+make_whiteboard_clean = _whiteboard_factory(
+    "make_whiteboard_clean",
+    ("pose", "wipe"),
+    "003 T1 then T2 with both devices: place the board, then wipe it.",
+)
 
 
 def scripted_operator(env: gym.Env, strategy: Strategy, seed: int, params: Any = None):
