@@ -90,7 +90,14 @@ def plan_box_pick_place(env, params: OperatorParams, scene: Scene | None = None)
 # radius BOX_SIDE_M / √2 = 0.156 m about the centre, clear the table by 10 cm at any angle.
 TURN_LIFT_M = 0.15
 TILT_RAD = math.radians(50.0)  # 000 asks for > 45° each way; 5° of margin
-_Y_AXIS = np.array([0.0, 1.0, 0.0])
+QUARTER_RAD = math.radians(90.0)
+# The turns of BoxRotate and BoxTilt, ((angle about world y [rad], duration [s]) keyframes): the
+# same whether both hands turn the box (here) or the right one alone (single_arm_plans). BoxRotate
+# sets the box down turned by QUARTER_RAD, BoxTilt level.
+ROTATE_TURNS = ((QUARTER_RAD, 2.5), (QUARTER_RAD, 0.4))  # turn, then hold
+TILT_TURNS = ((-TILT_RAD, 1.6), (-TILT_RAD, 0.3), (TILT_RAD, 2.6), (TILT_RAD, 0.3), (0.0, 1.6))
+Y_AXIS = np.array([0.0, 1.0, 0.0])
+Y_AXIS.setflags(write=False)  # shared with single_arm_plans: a constant
 
 
 def pads_around(center: np.ndarray, half_width: float, c: float) -> dict[str, HandKey]:
@@ -108,7 +115,7 @@ def _turned_pair(
     both hand frames (about the right palm normal +y, against the left one) and to their
     offsets from the centre."""
     R = rot_y(angle_rad)
-    turn = axis_angle_to_quat(_Y_AXIS, angle_rad)
+    turn = axis_angle_to_quat(Y_AXIS, angle_rad)
     hands = {}
     for side, sign in (("left", 1.0), ("right", -1.0)):
         offset = R @ np.array([0.0, sign * half_width, 0.0])
@@ -154,20 +161,13 @@ def plan_box_turns(
 def plan_box_rotate(env, params: OperatorParams, scene: Scene | None = None) -> Plan:
     """000 §IV-B.2 with both hands: grasp, lift, turn both wrists 90° about the grasp axis in
     sync (+90° about world y: fingers end pointing down), set the box down turned, release."""
-    quarter = math.radians(90.0)
-    return plan_box_turns(env, params, [(quarter, 2.5), (quarter, 0.4)], quarter, scene)
+    return plan_box_turns(env, params, ROTATE_TURNS, QUARTER_RAD, scene)
 
 
 def plan_box_tilt(env, params: OperatorParams, scene: Scene | None = None) -> Plan:
     """000 §IV-B.3 with both hands: grasp, lift, tilt 50° clockwise, 50° counter-clockwise,
     level again, put the box back where it was, release."""
-    return plan_box_turns(
-        env,
-        params,
-        [(-TILT_RAD, 1.6), (-TILT_RAD, 0.3), (TILT_RAD, 2.6), (TILT_RAD, 0.3), (0.0, 1.6)],
-        0.0,
-        scene,
-    )
+    return plan_box_turns(env, params, TILT_TURNS, 0.0, scene)
 
 
 PLANNERS: dict[str, Callable[..., Plan]] = {
@@ -177,9 +177,15 @@ PLANNERS: dict[str, Callable[..., Plan]] = {
 }
 
 
+def planner_of(planners: Mapping[str, Callable[..., Plan]], task, kind: str) -> Callable[..., Plan]:
+    """``planners``' planner of ``task``; unknown tasks fail with the list of tasks that have a
+    ``kind`` plan."""
+    try:
+        return planners[task.name]
+    except KeyError:
+        raise KeyError(f"no {kind} plan for task {task.name!r}; have: {list(planners)}") from None
+
+
 def plan_for(task) -> Callable[..., Plan]:
     """The planner of a task; unknown tasks fail with the list of tasks that have one."""
-    try:
-        return PLANNERS[task.name]
-    except KeyError:
-        raise KeyError(f"no scripted plan for task {task.name!r}; have: {list(PLANNERS)}") from None
+    return planner_of(PLANNERS, task, "scripted")

@@ -9,7 +9,6 @@ until the next left spread switches back.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -24,16 +23,19 @@ from bimanual_gym.policies.plans import (
     GRASP_ABOVE_CENTER_M,
     HOVER_M,
     LIFT_M,
-    TILT_RAD,
+    QUARTER_RAD,
+    ROTATE_TURNS,
+    TILT_TURNS,
     TURN_LIFT_M,
+    Y_AXIS,
     Scene,
     home_keys,
+    planner_of,
     scene_or_truth,
 )
 from bimanual_gym.policies.scripted_operator import HandKey, Keyframe, Plan
 from bimanual_gym.wrappers.synergistic import SynergisticConfig
 
-_Y_AXIS = np.array([0.0, 1.0, 0.0])
 GESTURE_S = 0.4  # a deliberate spread, held long enough for the relay (000 §II-C)
 # Opening at 3 cm/s is slow: the operator opens only as far as needed to clear the box faces.
 RELEASE_CLEARANCE_M = 0.025
@@ -142,30 +144,23 @@ def plan_box_turns_single_arm(
     p.squeeze_to(half - params.squeeze_depth_m, grip)
     p.move(1.2, lifted)
     for angle, duration in turns:
-        p.move(duration, lifted, rotation=angle * _Y_AXIS)
-    p.move(1.4, box, rotation=place_angle_rad * _Y_AXIS)
-    p.move(0.6, box, rotation=place_angle_rad * _Y_AXIS)
+        p.move(duration, lifted, rotation=angle * Y_AXIS)
+    p.move(1.4, box, rotation=place_angle_rad * Y_AXIS)
+    p.move(0.6, box, rotation=place_angle_rad * Y_AXIS)
     p.squeeze_to(half + RELEASE_CLEARANCE_M, relaxed)
-    p.move(1.2, box + up, rotation=place_angle_rad * _Y_AXIS)
+    p.move(1.2, box + up, rotation=place_angle_rad * Y_AXIS)
     p.switch()
     return p.plan()
 
 
 def plan_box_rotate_single_arm(env, params: OperatorParams, scene: Scene | None = None) -> Plan:
     """000 §IV-B.2 with one arm: the right wrist turns 90° and the box turns with Ψ_v."""
-    quarter = math.radians(90.0)
-    return plan_box_turns_single_arm(env, params, [(quarter, 2.5), (quarter, 0.4)], quarter, scene)
+    return plan_box_turns_single_arm(env, params, ROTATE_TURNS, QUARTER_RAD, scene)
 
 
 def plan_box_tilt_single_arm(env, params: OperatorParams, scene: Scene | None = None) -> Plan:
     """000 §IV-B.3 with one arm: tilt 50° one way, 50° the other, level, put back."""
-    return plan_box_turns_single_arm(
-        env,
-        params,
-        [(-TILT_RAD, 1.6), (-TILT_RAD, 0.3), (TILT_RAD, 2.6), (TILT_RAD, 0.3), (0.0, 1.6)],
-        0.0,
-        scene,
-    )
+    return plan_box_turns_single_arm(env, params, TILT_TURNS, 0.0, scene)
 
 
 SINGLE_ARM_PLANNERS: dict[str, Callable[..., Plan]] = {
@@ -176,9 +171,5 @@ SINGLE_ARM_PLANNERS: dict[str, Callable[..., Plan]] = {
 
 
 def single_arm_plan_for(task) -> Callable[..., Plan]:
-    try:
-        return SINGLE_ARM_PLANNERS[task.name]
-    except KeyError:
-        raise KeyError(
-            f"no single-arm plan for task {task.name!r}; have: {list(SINGLE_ARM_PLANNERS)}"
-        ) from None
+    """The single-arm planner of a task; unknown tasks fail with the list of tasks that have one."""
+    return planner_of(SINGLE_ARM_PLANNERS, task, "single-arm")
