@@ -212,6 +212,11 @@ def _geom(body, **kwargs) -> None:
     body.add_geom(contype=ROBOT_CONTYPE, conaffinity=ROBOT_CONAFFINITY, density=0.0, **kwargs)
 
 
+def _box(body, half_sizes: list[float], rgba: list[float], **kwargs) -> None:
+    """A box geom of ``half_sizes`` [m] (MuJoCo's box size) on ``body``."""
+    _geom(body, type=mujoco.mjtGeom.mjGEOM_BOX, size=half_sizes, rgba=rgba, **kwargs)
+
+
 def _capsule(body, length: float, radius: float) -> None:
     rgba = [0.75, 0.78, 0.82, 1.0]
     if length <= 1e-6:
@@ -249,20 +254,9 @@ def _torso(builder: _Builder, root, motor: bool):
         pos = lengths[i]
     chest = builder.link(body, TORSO_PASSIVE, [0.0, 0.0, pos], "y", HEAD_MASS_KG, 0.3, motor)
     if not motor:
-        _geom(
-            chest,
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[0.08, 0.14, 0.09],
-            pos=[0.0, 0.0, 0.09],
-            rgba=[0.75, 0.78, 0.82, 1.0],
-        )
+        _box(chest, [0.08, 0.14, 0.09], [0.75, 0.78, 0.82, 1.0], pos=[0.0, 0.0, 0.09])
         head = chest.add_body(name="torso/head", pos=[0.05, 0.0, 0.30])
-        _geom(
-            head,
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[0.06, 0.09, 0.05],
-            rgba=[0.3, 0.3, 0.3, 1.0],
-        )
+        _box(head, [0.06, 0.09, 0.05], [0.3, 0.3, 0.3, 1.0])
         # 004 §III-C's stereo head, looking 45° down; its 58° x 44° field of view (Table II).
         head.add_camera(
             name="head", pos=[0.06, 0.0, 0.0], xyaxes=[0, -1, 0, 0.7, 0, 0.7], fovy=44.0
@@ -302,24 +296,17 @@ def _arm(builder: _Builder, chest, side: str, motor: bool):
     hand.gravcomp = 1.0
     hand.mass, hand.ipos, hand.inertia = HAND_MASS_KG, [0.0, 0.0, 0.04], [3e-3, 3e-3, 2e-3]
     hand.explicitinertial = True
-    _geom(
+    _box(hand, [0.05, 0.06, 0.02], [0.6, 0.6, 0.65, 1.0], pos=[0.0, 0.0, 0.02])
+    _box(
         hand,
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[0.05, 0.06, 0.02],
-        pos=[0.0, 0.0, 0.02],
-        rgba=[0.6, 0.6, 0.65, 1.0],
-    )
-    _geom(
-        hand,
+        [0.05, 0.06, 0.006],
+        [0.15, 0.15, 0.15, 1.0],
         name=f"{side}/pad",
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[0.05, 0.06, 0.006],
         pos=[0.0, 0.0, HAND_PAD_M - 0.006],
         condim=4,
         friction=[1.2, 0.05, 0.001],
         solref=[0.004, 1.0],
         solimp=[0.95, 0.99, 0.001, 0.5, 2.0],
-        rgba=[0.15, 0.15, 0.15, 1.0],
     )
     hand.add_site(name=f"{side}/ee", pos=[0.0, 0.0, HAND_PAD_M], group=4)
     hand.add_site(
