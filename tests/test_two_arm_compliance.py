@@ -93,6 +93,15 @@ def _hand(model, data, side, prefix=""):
     return data.site_xpos[site].copy(), quat, data.site_xmat[site].reshape(3, 3).copy()
 
 
+def _turned(quat: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
+    """``quat`` (wxyz) turned by ``angle`` [rad] about the unit ``axis`` of its own frame."""
+    turn = np.empty(4)
+    mujoco.mju_axisAngle2Quat(turn, axis, angle)
+    turned = np.empty(4)
+    mujoco.mju_mulQuat(turned, quat, turn)
+    return turned
+
+
 def _rotvec(rel: np.ndarray) -> np.ndarray:
     """Rotation vector of a rotation matrix (numpy, independent of MuJoCo's)."""
     angle = np.arccos(np.clip((np.trace(rel) - 1.0) / 2.0, -1.0, 1.0))
@@ -134,11 +143,8 @@ def test_torques_are_the_gradient_of_the_potential(seed):
     desired = {}
     for side in SIDES:
         p, q, _ = _hand(model, data, side)
-        turn = np.empty(4)
         axis = rng.normal(size=3)
-        mujoco.mju_axisAngle2Quat(turn, axis / np.linalg.norm(axis), rng.uniform(0.05, 0.5))
-        q_d = np.empty(4)
-        mujoco.mju_mulQuat(q_d, q, turn)
+        q_d = _turned(q, axis / np.linalg.norm(axis), rng.uniform(0.05, 0.5))
         desired[side] = (p + rng.normal(scale=0.03, size=3), q_d)
     compliance = TwoArmCompliance(coupling=rng.uniform(200, 500))
     refs = compliance.references(desired)
@@ -185,11 +191,7 @@ def test_anisotropic_rotational_stiffness_is_the_gradient_to_first_order():
     desired = {}
     for side in SIDES:
         p, q, _ = _hand(model, data, side)
-        turn = np.empty(4)
-        mujoco.mju_axisAngle2Quat(turn, np.array([0.3, -0.5, 0.8]) / np.sqrt(0.98), 0.01)
-        q_d = np.empty(4)
-        mujoco.mju_mulQuat(q_d, q, turn)
-        desired[side] = (p, q_d)
+        desired[side] = (p, _turned(q, np.array([0.3, -0.5, 0.8]) / np.sqrt(0.98), 0.01))
     refs = TwoArmCompliance(coupling=0.0).references(desired)
     for side in SIDES:
         spring = SpatialSpring(np.zeros((3, 3)), np.diag([10.0, 40.0, 90.0]))
@@ -274,10 +276,7 @@ def _passivity_run(
     desired = {}
     for side in SIDES:
         p, q, _ = _hand(model, data, side)
-        turn = np.empty(4)
-        mujoco.mju_axisAngle2Quat(turn, np.array([0.0, 0.6, 0.8]), 0.3)
-        q_d = np.empty(4)
-        mujoco.mju_mulQuat(q_d, q, turn)
+        q_d = _turned(q, np.array([0.0, 0.6, 0.8]), 0.3)
         desired[side] = (p + np.array([0.06, 0.03, -0.08]), q_d)
     refs = TwoArmCompliance(arm_horizontal=300.0).references(desired)
     if prefix is None:
