@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -115,6 +116,34 @@ def _record_actions(env_id: str, seed: int) -> list[np.ndarray]:
     return actions
 
 
+class _PairedStep:
+    """Times one ``env.step`` and, beside it, the same physics on a second ``MjData`` of the
+    model (:func:`benchmark`'s docstring): it gets the env's state from before the step with the
+    target frames and controls the step wrote, and ``mj_step`` x substeps is timed on it."""
+
+    def __init__(self, env, clock: Callable[[], float]) -> None:
+        self.env, self.clock = env, clock
+        self.raw = mujoco.MjData(env.model)
+        self._spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._state = np.empty(mujoco.mj_stateSize(env.model, self._spec))
+
+    def __call__(self, action: np.ndarray) -> tuple[float, float]:
+        """(env step, raw step) times [s, of ``clock``] of one step of ``action``."""
+        env, raw, clock = self.env, self.raw, self.clock
+        model, data = env.model, env.data
+        mujoco.mj_getState(model, data, self._state, self._spec)
+        t0 = clock()
+        env.step(action)
+        env_s = clock() - t0
+        mujoco.mj_setState(model, raw, self._state, self._spec)
+        raw.mocap_pos[:] = data.mocap_pos
+        raw.mocap_quat[:] = data.mocap_quat
+        raw.ctrl[:] = data.ctrl
+        t0 = clock()
+        mujoco.mj_step(model, raw, nstep=env.substeps)
+        return env_s, clock() - t0
+
+
 def benchmark(env_id: str = "bimanual_gym/BoxPickPlace-v0", seed: int = 0, repeats: int = 5):
     """Time a scripted episode's steps ``repeats`` times; returns a :class:`BenchmarkResult`.
 
@@ -130,29 +159,18 @@ def benchmark(env_id: str = "bimanual_gym/BoxPickPlace-v0", seed: int = 0, repea
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     actions = _record_actions(env_id, seed)
     env = _make(env_id).unwrapped
-    model, data = env.model, env.data
-    raw = mujoco.MjData(model)
-    spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    state = np.empty(mujoco.mj_stateSize(model, spec))
+    paired = _PairedStep(env, time.perf_counter)
+    raw = paired.raw
     env_times, raw_times, ratios = [], [], []
-    clock = time.perf_counter
     for timer in raw.timer:
         timer.duration, timer.number = 0.0, 0
     for _ in range(repeats):
         env.reset(seed=seed)
         env_pass, raw_pass = [], []
         for action in actions:
-            mujoco.mj_getState(model, data, state, spec)
-            t0 = clock()
-            env.step(action)
-            env_pass.append(clock() - t0)
-            mujoco.mj_setState(model, raw, state, spec)
-            raw.mocap_pos[:] = data.mocap_pos
-            raw.mocap_quat[:] = data.mocap_quat
-            raw.ctrl[:] = data.ctrl
-            t0 = clock()
-            mujoco.mj_step(model, raw, nstep=env.substeps)
-            raw_pass.append(clock() - t0)
+            env_s, raw_s = paired(action)
+            env_pass.append(env_s)
+            raw_pass.append(raw_s)
         env_times += env_pass
         raw_times += raw_pass
         ratios.append(float(np.median(env_pass) / np.median(raw_pass)))
@@ -376,7 +394,6 @@ def profile(
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     actions = _record_actions(env_id, seed)
     env = _make(env_id).unwrapped
-    model, data = env.model, env.data
     names = ("decode", "autonomy", "command", "evaluate", "feedback", "observe", "info")
     times: dict[str, list[float]] = {k: [] for k in names}
     env.interface.decode = _Timed(env.interface.decode, times["decode"])
@@ -386,10 +403,8 @@ def profile(
     env._render_feedback = _Timed(env._render_feedback, times["feedback"])
     env._observe = _Timed(env._observe, times["observe"])
     env._info = _Timed(env._info, times["info"])
-    raw = mujoco.MjData(model)
-    spec = mujoco.mjtState.mjSTATE_INTEGRATION
-    state = np.empty(mujoco.mj_stateSize(model, spec))
-    clock = time.thread_time  # CPU time of this thread: other jobs' load does not count
+    # CPU time of this thread: other jobs' load does not count
+    paired = _PairedStep(env, time.thread_time)
     env_total = raw_total = 0.0
     totals = dict.fromkeys(names, 0.0)
     steps = 0
@@ -398,17 +413,9 @@ def profile(
         for k in times:
             times[k].clear()  # the reset's own calls
         for action in actions:
-            mujoco.mj_getState(model, data, state, spec)
-            t0 = clock()
-            env.step(action)
-            env_total += clock() - t0
-            mujoco.mj_setState(model, raw, state, spec)
-            raw.mocap_pos[:] = data.mocap_pos
-            raw.mocap_quat[:] = data.mocap_quat
-            raw.ctrl[:] = data.ctrl
-            t0 = clock()
-            mujoco.mj_step(model, raw, nstep=env.substeps)
-            raw_total += clock() - t0
+            env_s, raw_s = paired(action)
+            env_total += env_s
+            raw_total += raw_s
             steps += 1
         for k, v in times.items():
             totals[k] += sum(v)
