@@ -60,8 +60,8 @@ def gamepad_mapping(
     speed_m_s: float = 0.20,
     lift_speed_m_s: float = 0.15,
     deadzone: float = 0.12,
-    relaxed_level: float = 0.1,
-    stiff_level: float = 0.8,
+    relaxed_level: float = DeviceMapping.relaxed_level,
+    stiff_level: float = DeviceMapping.stiff_level,
 ) -> DeviceMapping:
     """The default gamepad bindings (module docstring); speeds at full deflection."""
     return DeviceMapping(

@@ -41,8 +41,8 @@ def spacemouse_mapping(
     speed_m_s: float = 0.20,
     rate_rad_s: float = 1.0,
     deadzone: float = 0.05,
-    relaxed_level: float = 0.1,
-    stiff_level: float = 0.8,
+    relaxed_level: float = DeviceMapping.relaxed_level,
+    stiff_level: float = DeviceMapping.stiff_level,
 ) -> DeviceMapping:
     """The default SpaceMouse bindings (module docstring); speeds at full deflection."""
     return DeviceMapping(
