@@ -333,6 +333,23 @@ def test_non_finite_landmarks_are_not_tracked():
     assert np.isfinite(out[LAYOUT.slice("kinect/tracking")]).all()
 
 
+def test_a_hand_collapsed_to_one_point_counts_as_not_found():
+    # A degenerate tracker result: every hand landmark on one pixel (no size to scale by), and
+    # a hand mirrored through its wrist (no positive scale fits the pose's knuckles).
+    points = skeleton_points(PHI, BODY)
+    frame, mapping = landmarks_for(points)
+    without = LandmarkFrame(frame.pose_m, frame.visibility, dict(frame.hands, left=None))
+    expected = kinect_channels(without, mapping)
+    wrist = frame.hands["left"][HAND_INDEX["wrist"]]
+    for hand in (np.tile(frame.hands["left"][0], (21, 1)), 2.0 * wrist - frame.hands["left"]):
+        out = kinect_channels(
+            LandmarkFrame(frame.pose_m, frame.visibility, dict(frame.hands, left=hand)), mapping
+        )
+        assert _tracking(out, "HandTipLeft") == TrackingState.NOT_TRACKED
+        assert out[LAYOUT.slice("kinect/hand_state/left")][0] == HandState.UNKNOWN
+        np.testing.assert_array_equal(out, expected)  # as if the left hand were not found
+
+
 def test_a_landmark_recording_drives_shelf_bricks(tmp_path):
     frames, times = [], []
     for k, (phi, gesture) in enumerate(_script()):

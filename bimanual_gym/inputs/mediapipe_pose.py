@@ -69,6 +69,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bimanual_gym.channels import SIDES
 from bimanual_gym.inputs.recording import ChannelRecording
 from bimanual_gym.interface.kinect.skeleton import (
     JOINT_INDEX,
@@ -141,7 +142,6 @@ HAND_LANDMARKS = (
 )
 HAND_INDEX = {name: i for i, name in enumerate(HAND_LANDMARKS)}
 FINGERS = ("index_finger", "middle_finger", "ring_finger", "pinky")
-SIDES = ("left", "right")
 
 # MediaPipe's frame (x image right, y image down, z away) → Kinect's (x sensor's left, y up, z
 # towards the person): a half turn about the optical axis.
@@ -338,14 +338,25 @@ def hand_state(hand: np.ndarray, mapping: PoseMapping) -> HandState:
     return HandState.UNKNOWN
 
 
-def _place_hand(hand: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+# Below this squared knuckle spread [image units²] the hand's landmarks sit on one point: no size
+# to scale it by (a degenerate tracker result), so the hand counts as not found.
+_MIN_HAND_SPREAD = 1e-12
+
+
+def _place_hand(hand: np.ndarray, anchors: np.ndarray) -> np.ndarray | None:
     """The hand landmarks (21, 3) in the pose's frame [m]: at the pose's wrist (``anchors[0]``),
     scaled by the least-squares factor fitting the hand's knuckles (index, pinky, thumb) to
-    ``anchors[1:]`` (module docstring)."""
+    ``anchors[1:]`` (module docstring). None when no positive factor fits (the knuckles on the
+    wrist's point, or pointing away from the pose's): the hand is not placed."""
     rel = hand - hand[HAND_INDEX["wrist"]]
     h = rel[[HAND_INDEX[name] for name, _ in HAND_TO_POSE]]
     p = anchors[1:] - anchors[0]
-    scale = float((h * p).sum()) / float((h * h).sum())
+    spread = float((h * h).sum())
+    if not spread > _MIN_HAND_SPREAD:
+        return None
+    scale = float((h * p).sum()) / spread
+    if not scale > 0.0:
+        return None
     return anchors[0] + scale * rel
 
 
@@ -389,6 +400,9 @@ def _hand_joints(side, frame, world, seen, pos, state, hand_states, mapping) -> 
         return
     # The hand's image axes are the pose's world axes: turned into Kinect's alike.
     placed = _place_hand(hand @ WORLD_TO_KINECT.T, world[anchors_idx])
+    if placed is None:  # a degenerate hand: as not found
+        hand_states[side] = HandState.UNKNOWN if wrist_seen else HandState.NOT_TRACKED
+        return
     for joint in (f"HandTip{kin}", f"Thumb{kin}"):
         k = JOINT_INDEX[joint]
         pos[k] = placed[HAND_INDEX[JOINT_RULES[joint].hand]]
