@@ -101,7 +101,9 @@ def _open_source(spec: str, args: argparse.Namespace | None, env):
     if kind == "webcam":  # MediaPipe on an OpenCV camera: ShelfBricks' Kinect channels
         from bimanual_gym.inputs.webcam import webcam_source
 
-        return webcam_source(int(arg or 0))
+        if not max_age > 0.0:
+            raise CliError(f"--source webcam: --max-age must be > 0 s, got {max_age:g}")
+        return webcam_source(int(arg) if arg.isdigit() else arg or 0, max_age_s=max_age)
     raise CliError(
         f"unknown source {spec!r}; sources: scripted, csv:FILE, npz:FILE, bvh:FILE, "
         "lsl[:raw|envelope], gamepad[:INDEX], spacemouse, webcam[:INDEX]"

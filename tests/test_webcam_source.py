@@ -6,6 +6,7 @@ for by objects of the same shape; OpenCV reads a video file where it is installe
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 import types
@@ -16,7 +17,8 @@ import pytest
 from test_webcam_mapping import PHI, landmarks_for
 
 import bimanual_gym  # noqa: F401  (registers the envs)
-from bimanual_gym.cli import _open_source
+from bimanual_gym.cli import CliError, _open_source
+from bimanual_gym.inputs import webcam
 from bimanual_gym.inputs.mediapipe_pose import (
     POSE_INDEX,
     LandmarkFrame,
@@ -27,6 +29,7 @@ from bimanual_gym.inputs.teleop import DeviceNotFoundError
 from bimanual_gym.inputs.webcam import (
     HolisticTracker,
     OpenCvCamera,
+    WebcamError,
     WebcamSource,
     landmark_frame,
 )
@@ -160,11 +163,47 @@ def test_the_background_thread_serves_the_newest_frame_and_reports_failures(env)
     source = WebcamSource(FakeCamera(3, time.monotonic), Broken(frames))
     source.reset(env)
     deadline = time.monotonic() + 10.0
-    with pytest.raises(RuntimeError, match="webcam thread") as info:
+    with pytest.raises(
+        WebcamError, match="webcam thread failed: OSError: the model crashed"
+    ) as info:
         while time.monotonic() < deadline:
             source.read(0.0)
             time.sleep(0.01)
     assert isinstance(info.value.__cause__, OSError)
+    source.close()
+
+
+def test_an_odd_tracker_result_drops_its_image_not_the_session(env, monkeypatch):
+    # Image 1: MediaPipe gives 20 pose landmarks; image 2: the mapping fails on its result.
+    # Both are dropped (counted): frame 0 is held through max_age_s, then NaN; image 3 is served.
+    frames, clock = _frames(4), FakeClock()
+    mediapipe = [_pose_result(f) for f in frames]
+    mediapipe[1].pose_world_landmarks.landmark.pop()
+
+    class Holistic(FakeTracker):  # what HolisticTracker.process does with MediaPipe's result
+        def process(self, rgb):
+            return landmark_frame(mediapipe[int(rgb[0, 0, 0])], 640, 480)
+
+    def mapping(frame, m):
+        if frame.pose_m is not None and frame.pose_m[0, 0] == 1234.0:
+            raise FloatingPointError("a result the mapping cannot place")
+        return kinect_channels(frame, m)
+
+    mediapipe[2].pose_world_landmarks.landmark[0].x = 1234.0
+    monkeypatch.setattr(webcam, "kinect_channels", mapping)
+    source = WebcamSource(
+        FakeCamera(4, clock), Holistic(frames), background=False, clock=clock, max_age_s=0.05
+    )
+    source.reset(env)
+    first = source.read(0.0)
+    np.testing.assert_array_equal(first, kinect_channels(landmark_frame(mediapipe[0], 640, 480)))
+    clock.now += 1 / 30
+    np.testing.assert_array_equal(source.read(1 / 30), first)  # image 1 dropped: 0 held
+    clock.now += 1 / 30
+    assert np.isnan(source.read(2 / 30)).all()  # image 2 dropped, frame 0 67 ms old: NaN
+    clock.now += 1 / 30
+    assert np.isfinite(source.read(3 / 30)[: 3 * 25]).any()  # image 3: tracked again
+    assert source.frames == 4 and source.dropped == 2
     source.close()
 
 
@@ -191,6 +230,14 @@ def test_other_envs_are_refused_with_what_the_source_gives():
     with pytest.raises(ChannelNameError, match="ShelfBricks"):
         source.reset(env)
     env.close()
+
+
+def _pose_result(frame):
+    """A MediaPipe Holistic result of the same shape as ``frame``'s pose, no hands."""
+    points = np.hstack([frame.pose_m, frame.visibility[:, None]])
+    return types.SimpleNamespace(
+        pose_world_landmarks=_landmarks(points), left_hand_landmarks=None, right_hand_landmarks=None
+    )
 
 
 def _landmarks(points):
@@ -233,12 +280,17 @@ def test_without_the_extra_opening_names_it(monkeypatch):
         OpenCvCamera(0).open()
 
 
-def test_the_command_line_opens_a_webcam_source():
-    source = _open_source("webcam:2")
-    assert isinstance(source, WebcamSource) and source.live
+def test_the_command_line_opens_a_webcam_source(env):
+    args = argparse.Namespace(max_age=0.5)
+    source = _open_source("webcam:2", args, env)
+    assert isinstance(source, WebcamSource) and source.live and source.max_age_s == 0.5
     assert isinstance(source.camera, OpenCvCamera) and source.camera.device == 2
     assert isinstance(source.tracker, HolisticTracker)
-    assert _open_source("webcam").camera.device == 0
+    assert _open_source("webcam", None, env).camera.device == 0
+    url = "rtsp://camera.local/stream"  # anything cv2.VideoCapture opens
+    assert _open_source(f"webcam:{url}", None, env).camera.device == url
+    with pytest.raises(CliError, match="max-age"):
+        _open_source("webcam", argparse.Namespace(max_age=0.0), env)
 
 
 def test_opencv_reads_rgb_images_and_names_a_missing_camera(tmp_path):

@@ -13,7 +13,11 @@ frame captured at most ``max_age_s`` (0.25 s) ago, so a 30 fps camera gives a ne
 each of the env's 30 Hz steps and a slower one (or a slower tracker) is held over the steps
 between (the zero-order hold recordings get); no frame that recent — a camera that stopped or
 was unplugged, tracking stalled — gives NaN on every channel: the interface's dropout (README
-"Bad input"). ``background=False`` captures and tracks one image inside each ``read`` instead
+"Bad input"). An image whose tracker result maps to no frame (:class:`OddResultError`: a wrong
+landmark count, a mapping that fails on it) is dropped the same way and counted
+(:attr:`WebcamSource.dropped`); only the camera or the tracker raising ends the capture thread,
+and the next :meth:`~WebcamSource.read` raises :class:`WebcamError`. ``background=False``
+captures and tracks one image inside each ``read`` instead
 (the env loop then runs late by what that costs: for tests and slow machines).
 
 **Mirrored cameras.** MediaPipe's left is the person's own left in an unmirrored image (the
@@ -42,10 +46,10 @@ import gymnasium as gym
 import numpy as np
 
 from bimanual_gym._extras import require
+from bimanual_gym.channels import SIDES
 from bimanual_gym.inputs.mediapipe_pose import (
     HAND_LANDMARKS,
     POSE_LANDMARKS,
-    SIDES,
     LandmarkFrame,
     PoseMapping,
     kinect_channels,
@@ -55,6 +59,15 @@ from bimanual_gym.inputs.recording import ChannelRecording, write_channels
 from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S, ChannelNameError
 from bimanual_gym.inputs.teleop import DeviceNotFoundError
 from bimanual_gym.interface.kinect.skeleton import kinect_layout
+
+
+class OddResultError(ValueError):
+    """One image's tracker result that maps to no frame (a wrong landmark count): that image is
+    dropped (module docstring), the session goes on."""
+
+
+class WebcamError(OSError):
+    """The camera or the tracker failed in the capture thread: the session cannot go on."""
 
 
 class Camera(Protocol):
@@ -132,13 +145,13 @@ def landmark_frame(result: Any, width: int, height: int) -> LandmarkFrame:
     ``right_hand_landmarks``: protobuf lists of ``landmark`` with x, y, z, visibility) of an
     image ``width`` x ``height`` pixels as a :class:`LandmarkFrame`: hand landmarks from
     MediaPipe's normalised image coordinates (x / width, y / height, z at x's scale) to
-    pixels."""
+    pixels. A result of another shape raises :class:`OddResultError`."""
     world = result.pose_world_landmarks
     if world is None:
         return LandmarkFrame(None)
     points = world.landmark
     if len(points) != len(POSE_LANDMARKS):
-        raise ValueError(f"MediaPipe gave {len(points)} pose landmarks, expected 33")
+        raise OddResultError(f"MediaPipe gave {len(points)} pose landmarks, expected 33")
     pose = np.array([(p.x, p.y, p.z) for p in points], dtype=float)
     visibility = np.array([p.visibility for p in points], dtype=float)
     hands: dict[str, np.ndarray | None] = {}
@@ -237,6 +250,7 @@ class WebcamSource:
         self._error: BaseException | None = None
         self._opened = False
         self.frames = 0  # images tracked since the source was opened
+        self.dropped = 0  # of those, the ones whose result mapped to no frame (OddResultError)
         self.tracking_s = float("nan")  # how long the last image's tracking took [s]
 
     def reset(self, env: gym.Env) -> None:
@@ -270,19 +284,34 @@ class WebcamSource:
         if self.mirror:
             rgb = np.ascontiguousarray(rgb[:, ::-1])
         start = time.perf_counter()
-        channels = kinect_channels(self.tracker.process(rgb), self.mapping)
+        channels = self._channels(rgb)
         self.tracking_s = time.perf_counter() - start
         with self._lock:
-            self._latest = (captured, channels)
+            if channels is None:
+                self.dropped += 1
+            else:
+                self._latest = (captured, channels)
             self.frames += 1
         return True
+
+    def _channels(self, rgb: np.ndarray) -> np.ndarray | None:
+        """The image's channels; None (the image dropped) where its result maps to no frame.
+        What the tracker raises otherwise is the tracker failing: it ends the thread."""
+        try:
+            frame = self.tracker.process(rgb)
+        except OddResultError:
+            return None
+        try:
+            return kinect_channels(frame, self.mapping)
+        except (ValueError, KeyError, ArithmeticError):  # a result the mapping cannot place
+            return None
 
     def _run(self) -> None:
         while not self._stop.is_set():
             try:
                 if not self._poll():
                     self._stop.wait(0.005)  # no image: try again soon, without spinning
-            except Exception as exc:  # handed to the env loop by read()
+            except Exception as exc:  # the camera or tracker: handed to the env loop by read()
                 self._error = exc
                 return
 
@@ -290,7 +319,10 @@ class WebcamSource:
         if not self._opened:
             raise RuntimeError("call reset(env) first")
         if self._error is not None:
-            raise RuntimeError("the webcam thread failed") from self._error
+            error = self._error
+            raise WebcamError(
+                f"the webcam thread failed: {type(error).__name__}: {error}"
+            ) from error
         if not self.background:
             self._poll()
         with self._lock:
@@ -364,8 +396,10 @@ def main(argv: Sequence[str] | None = None) -> None:
 __all__ = [
     "Camera",
     "HolisticTracker",
+    "OddResultError",
     "OpenCvCamera",
     "Tracker",
+    "WebcamError",
     "WebcamSource",
     "landmark_frame",
     "main",
