@@ -185,8 +185,12 @@ def quat_wxyz_to_rpy(quat_wxyz: np.ndarray) -> np.ndarray:
 
     At pitch = ±π/2 (gimbal lock) roll is set to 0 and yaw carries the whole rotation about z.
     The rotation matrix entries it needs, written out from the (normalised) quaternion.
+    A quaternion with a non-finite component (a dropout) gives NaN for all three angles (the
+    clamp below would otherwise read a NaN as pitch π/2: ``min(1.0, nan)`` is 1.0).
     """
     w, x, y, z = np.asarray(quat_wxyz, dtype=float).tolist()
+    if not all(map(math.isfinite, (w, x, y, z))):
+        return np.full(3, np.nan)
     s = 2.0 / (w * w + x * x + y * y + z * z)
     r20 = s * (x * z - w * y)
     pitch = math.asin(max(-1.0, min(1.0, -r20)))

@@ -240,6 +240,8 @@ def test_missing_bones_and_frames_are_nan_and_named(tmp_path):
     assert (
         np.isnan(channels(rec, 1, "spine/quat")).all()
         and np.isnan(channels(rec, 1, "left/hand_pos")).all()
+        and np.isnan(channels(rec, 1, "right/thumb_euler")).all()  # not (0, π/2, NaN)
+        and np.isnan(channels(rec, 1, "left/thumb_euler")).all()  # (no left thumb bone)
     )
     assert np.isfinite(channels(rec, 2, "spine/quat")).all()
     with pytest.raises(MissingBonesError) as err:
@@ -343,6 +345,21 @@ def test_a_perception_neuron_bvh_drives_shelf_bricks_through_collect(tmp_path):
     np.testing.assert_array_equal(recorded["observation"], replayed["observation"])
 
 
+def test_the_kinect_performer_is_placed_by_the_first_finite_root_frame(tmp_path):
+    from bimanual_gym.inputs.bvh import kinect_recording
+
+    bent = {"LeftForeArm": (-90.0, 0.0, 0.0), "root": (4.0, 105.85, 7.0)}
+    write_bvh(tmp_path / "lost.bvh", [{"root": (math.nan,) * 3}] + [bent] * 3)
+    write_bvh(tmp_path / "kept.bvh", [bent] * 3)
+    lost = kinect_recording(read_bvh(tmp_path / "lost.bvh")).values
+    kept = kinect_recording(read_bvh(tmp_path / "kept.bvh")).values
+    np.testing.assert_array_equal(lost[1:], kept)  # frame 0 lost, the others placed alike
+    assert np.isfinite(kept).sum() > 50 and np.isnan(lost[0, :3]).all()
+    write_bvh(tmp_path / "none.bvh", [{"root": (math.nan,) * 3}] * 2)
+    with pytest.raises(ValueError, match="root"):
+        kinect_recording(read_bvh(tmp_path / "none.bvh"))
+
+
 def test_a_bvh_lacking_the_envs_bones_or_converter_is_a_one_line_error(tmp_path, capsys):
     from bimanual_gym.cli import main
 
@@ -376,3 +393,29 @@ def test_the_converter_command_writes_the_suits_channels(tmp_path):
     expected = suit_recording(read_bvh(path))
     np.testing.assert_array_equal(written.values, expected.values)
     np.testing.assert_array_equal(written.time, expected.time)
+    # The id as the help writes it, without the prefix; the unit named as collect's.
+    main([str(path), str(tmp_path / "mm.csv"), "--env", "CapRemoval-v0", "--bvh-unit", "0.001"])
+    written = read_channels(tmp_path / "mm.csv", mocap_layout().names)
+    np.testing.assert_array_equal(
+        written.values, suit_recording(read_bvh(path), unit_m=0.001).values
+    )
+
+
+@pytest.mark.parametrize(
+    ("env", "drop", "expected"),
+    [
+        ("Nope-v0", (), "unknown env 'Nope-v0'; available: "),
+        ("BoxPickPlace-v0", (), "no BVH converter writes these channels"),
+        ("CapRemoval-v0", ("LeftHandThumb3",), "left/thumb_end (LeftHandThumb3)"),
+    ],
+)
+def test_the_converter_commands_errors_are_one_line(tmp_path, capsys, env, drop, expected):
+    from bimanual_gym.inputs.bvh import main
+
+    path = _take(tmp_path, drop=drop)
+    with pytest.raises(SystemExit) as exit_:
+        main([str(path), str(tmp_path / "out.csv"), "--env", env])
+    assert exit_.value.code == 2
+    usage, err = capsys.readouterr().err.strip().splitlines()  # argparse's usage, one error
+    assert usage.startswith("usage: ") and ": error: " in err
+    assert expected in err and not (tmp_path / "out.csv").exists()

@@ -250,7 +250,13 @@ def kinect_recording(
     if unknown:
         raise KeyError(f"no Kinect joints {unknown}; Kinect joints: {JOINTS}")
     world = joint_positions(motion)
-    root = world[motion.joints[0].name][0]
+    # The performer is placed by the root's first finite position (a lost first frame must not
+    # make every frame NaN).
+    roots = world[motion.joints[0].name]
+    finite = np.flatnonzero(np.isfinite(roots).all(axis=1))
+    if finite.size == 0:
+        raise ValueError(f"no frame gives the root's ({motion.joints[0].name}) position")
+    root = roots[finite[0]]
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     yaw = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
     # BVH (y up, facing +z) → camera (x to the sensor's left, y up, z towards the performer):
@@ -455,9 +461,11 @@ def bvh_recording(
 
 
 def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m bimanual_gym.inputs.bvh TAKE.bvh OUT.csv --env ID``; a bad env or file is
+    one line on stderr (exit status 2), as for ``bimanual-gym``."""
     import gymnasium as gym
 
-    import bimanual_gym  # noqa: F401  (registers the envs)
+    import bimanual_gym
 
     parser = argparse.ArgumentParser(description="BVH → a channel recording (CSV / NPZ) of an env")
     parser.add_argument("bvh", type=Path)
@@ -465,14 +473,23 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument(
         "--env",
         default="bimanual_gym/ShelfBricks-v0",
-        help="whose channels: ShelfBricks-v0 (Kinect skeleton) or CapRemoval-v0 (the suit)",
+        help="whose channels: bimanual_gym/ShelfBricks-v0 (Kinect skeleton) or "
+        "bimanual_gym/CapRemoval-v0 (the suit); the bimanual_gym/ prefix may be left out",
     )
-    parser.add_argument("--unit", type=float, default=0.01, help="metres per BVH unit")
+    parser.add_argument(
+        "--bvh-unit", "--unit", type=float, default=0.01, help="metres per BVH unit (cm: 0.01)"
+    )
     args = parser.parse_args(argv)
-    env = gym.make(args.env)
+    env_id = args.env if "/" in args.env else f"bimanual_gym/{args.env}"
+    if env_id not in bimanual_gym.env_ids():
+        parser.error(f"unknown env {args.env!r}; available: {', '.join(bimanual_gym.env_ids())}")
+    env = gym.make(env_id)
     names = env.unwrapped.action_names
     env.close()
-    recording = bvh_recording(read_bvh(args.bvh), names, unit_m=args.unit)
+    try:
+        recording = bvh_recording(read_bvh(args.bvh), names, unit_m=args.bvh_unit)
+    except (ValueError, OSError) as exc:
+        parser.error(f"{args.bvh}: {exc}")
     print(f"wrote {write_channels(args.out, recording)} ({len(recording.time)} frames)")
 
 
