@@ -106,8 +106,13 @@ def _open_source(spec: str, args: argparse.Namespace | None, env):
         return webcam_source(int(arg) if arg.isdigit() else arg or 0, max_age_s=max_age)
     raise CliError(
         f"unknown source {spec!r}; sources: scripted, csv:FILE, npz:FILE, bvh:FILE, "
-        "lsl[:raw|envelope], gamepad[:INDEX], spacemouse, webcam[:INDEX]"
+        "lsl[:raw|envelope], gamepad[:INDEX], spacemouse, webcam[:INDEX|URL]"
     )
+
+
+# The sources calibrate reads a person from (collect's others are the simulated operator or
+# devices no calibration plan reads).
+CALIBRATION_SOURCES = ("csv", "npz", "bvh", "lsl")
 
 
 def _envs_taking(chooser) -> str:
@@ -240,7 +245,11 @@ def _collect(args: argparse.Namespace) -> int:
     if args.workers != 1 or args.ray_address is not None or args.dataset is not None:
         raise CliError("--workers, --ray-address and --dataset are for --source scripted")
     env = make_env(args.env, None, args.strategy, **env_kwargs)
-    source = _open_source(args.source, args, env)
+    try:
+        source = _open_source(args.source, args, env)
+    except BaseException:
+        env.close()
+        raise
     env = SessionRecorder(
         env,
         args.out,
@@ -430,25 +439,36 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Cue the operator through the env's calibration poses, fit, write the env kwargs
-    (inputs/calibration.py); nothing is written when a pose was not held."""
+    (inputs/calibration.py); when a pose was not held no calibration is written (``--record``'s
+    frames are, to look at or to replay)."""
     import gymnasium as gym
 
     from bimanual_gym.demos.serialize import save_env_kwargs
-    from bimanual_gym.inputs.calibration import CueSchedule, plan_for, run_calibration
+    from bimanual_gym.inputs.calibration import CueSchedule, plan_for, read_cued_session
     from bimanual_gym.inputs.recording import write_channels
 
     _check_env_id(args.env)
+    kind = args.source.partition(":")[0]
+    if kind not in CALIBRATION_SOURCES:
+        raise CliError(
+            f"calibrate --source {args.source}: calibrate reads a person, from a recorded or "
+            "live source of the env's channels: csv:FILE, npz:FILE (a recorded cued session), "
+            "bvh:FILE or lsl[:raw|envelope]"
+        )
     env = gym.make(args.env)
-    plan_for(env)  # an env without a guided calibration fails before a source is opened
-    schedule = CueSchedule(countdown_s=args.countdown, hold_s=args.hold, settle_s=args.settle)
-    source = _open_source(args.source, args, env)
     try:
-        result, frames = run_calibration(env, source, schedule)
+        plan = plan_for(env)  # an env without a guided calibration fails before a source opens
+        schedule = CueSchedule(countdown_s=args.countdown, hold_s=args.hold, settle_s=args.settle)
+        source = _open_source(args.source, args, env)
+        try:
+            holds, frames = read_cued_session(env, source, schedule)
+        finally:
+            source.close()
     finally:
-        source.close()
         env.close()
-    if args.record is not None:
+    if args.record is not None:  # also when the fit below refuses the session: what was read
         write_channels(args.record, frames)
+    result = plan.fit(holds, frames.names)
     print("\n".join(result.report))
     save_env_kwargs(args.out, **result.env_kwargs)
     print(
@@ -535,9 +555,42 @@ def _strategies_help() -> str:
     return "; ".join(f"{f.name}: {', '.join(s.name for s in f.strategies)}" for f in families())
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _source_arguments(parser: argparse.ArgumentParser, *, default: str | None, sources: str):
+    """``--source`` (``sources``: what it takes; required where ``default`` is None) and the
+    options of the sources :func:`_open_source` opens: collect's and calibrate's alike."""
     from bimanual_gym.inputs.source import DEFAULT_MAX_AGE_S
 
+    parser.add_argument(
+        "--source",
+        default=default,
+        required=default is None,
+        help=f"where the operator channels come from: {sources}; see docs/inputs.md",
+    )
+    parser.add_argument(
+        "--bvh-unit", type=float, default=0.01, help="bvh source: metres per BVH unit (cm: 0.01)"
+    )
+    parser.add_argument(
+        "--raw-emg",
+        action="store_true",
+        help="csv/npz source: the EMG columns are raw Myo samples (int8, 200 Hz), run through "
+        "the EMG front end",
+    )
+    parser.add_argument(
+        "--ignore-unknown-columns",
+        action="store_true",
+        help="csv/npz source: drop columns that are not the env's channels (a log's others)",
+    )
+    parser.add_argument(
+        "--max-age",
+        type=float,
+        default=DEFAULT_MAX_AGE_S,
+        help="csv/npz/bvh source: a channel's sample older than this [s] is missing (0 passes "
+        "every missing cell on as a dropout); webcam: a frame older than this is missing "
+        "(> 0); not used by lsl, gamepad, spacemouse",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="bimanual-gym", description=__doc__, formatter_class=_HelpFormatter
     )
@@ -559,19 +612,15 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"the simulated operator's strategy, per task family ({_strategies_help()}); "
         "none: the env's family's first",
     )
-    p.add_argument(
-        "--source",
+    _source_arguments(
+        p,
         default="scripted",
-        help="where the operator channels come from: scripted (the simulated "
-        "operator), csv:FILE / npz:FILE (a channel recording), bvh:FILE (motion capture, "
-        "converted for the env's interface: the Kinect skeleton of ShelfBricks or the suit of "
-        "CapRemoval; --bvh-unit), lsl[:raw|envelope] (Lab Streaming Layer: the Myo streams, "
-        "raw or envelope EMG, of the armband envs; the suit's streams of CapRemoval), "
-        "gamepad[:INDEX], spacemouse, webcam[:INDEX] (MediaPipe as ShelfBricks' Kinect; "
-        "the [webcam] extra); see docs/inputs.md",
-    )
-    p.add_argument(
-        "--bvh-unit", type=float, default=0.01, help="bvh source: metres per BVH unit (cm: 0.01)"
+        sources="scripted (the simulated operator), csv:FILE / npz:FILE (a channel recording), "
+        "bvh:FILE (motion capture, converted for the env's interface: the Kinect skeleton of "
+        "ShelfBricks or the suit of CapRemoval), lsl[:raw|envelope] (Lab Streaming Layer: the "
+        "Myo streams, raw or envelope EMG, of the armband envs; the suit's streams of "
+        "CapRemoval), gamepad[:INDEX], spacemouse, webcam[:INDEX|URL] (MediaPipe as "
+        "ShelfBricks' Kinect; the [webcam] extra)",
     )
     p.add_argument(
         "--seconds",
@@ -587,24 +636,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="JSON file of gym.make keyword arguments, e.g. the subject's calibration "
         "(operator=MyoConfig, written by bimanual_gym.demos.serialize.save_env_kwargs); none: "
         "the env's defaults",
-    )
-    p.add_argument(
-        "--raw-emg",
-        action="store_true",
-        help="csv/npz source: the EMG columns are raw Myo samples (int8, 200 Hz), run through "
-        "the EMG front end",
-    )
-    p.add_argument(
-        "--ignore-unknown-columns",
-        action="store_true",
-        help="csv/npz source: drop columns that are not the env's channels (a log's others)",
-    )
-    p.add_argument(
-        "--max-age",
-        type=float,
-        default=DEFAULT_MAX_AGE_S,
-        help="csv/npz/bvh source: a channel's sample older than this [s] is missing (0 passes "
-        "every missing cell on as a dropout)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the first new episode")
     p.add_argument(
@@ -709,16 +740,17 @@ def build_parser() -> argparse.ArgumentParser:
         "finger and thumb trigger thresholds; the Myo armbands' tasks: per arm the IMU "
         "mounting, the EMG rest floor, a_max and the gesture channels), printed with their "
         "margins and written as the gym.make keyword arguments that collect --env-kwargs "
-        "takes. A pose that was not held is refused and nothing is written. A recorded source "
+        "takes. A pose that was not held is refused and no calibration is written (--record's "
+        "frames are: what was read). A recorded source "
         "(csv:/npz:) must follow the same schedule (the frames --record wrote replay to the "
         "same calibration with --max-age 0).",
     )
     p.add_argument("--env", default="bimanual_gym/CapRemoval-v0", help="env id")
-    p.add_argument(
-        "--source",
-        required=True,
-        help="where the channels come from: csv:FILE / npz:FILE (a recorded cued session), "
-        "bvh:FILE, lsl (live: the env's streams, as for collect); see docs/inputs.md",
+    _source_arguments(
+        p,
+        default=None,
+        sources="csv:FILE / npz:FILE (a recorded cued session), bvh:FILE (motion capture), "
+        "lsl[:raw|envelope] (live: the env's streams, as for collect)",
     )
     p.add_argument("--out", type=Path, required=True, help="JSON file of the env kwargs to write")
     p.add_argument("--countdown", type=float, default=3.0, help="announcement before a cue [s]")
@@ -727,18 +759,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--settle", type=float, default=0.5, help="start of each hold left out (reaction) [s]"
     )
     p.add_argument(
-        "--record", type=Path, default=None, help="also write the frames read (CSV / NPZ) here"
-    )
-    p.add_argument(
-        "--ignore-unknown-columns",
-        action="store_true",
-        help="csv/npz source: drop columns that are not the env's channels",
-    )
-    p.add_argument(
-        "--max-age",
-        type=float,
-        default=DEFAULT_MAX_AGE_S,
-        help="csv/npz source: a channel's sample older than this [s] is missing",
+        "--record",
+        type=Path,
+        default=None,
+        help="also write the frames read (CSV / NPZ) here, a refused session's too",
     )
     p.set_defaults(func=cmd_calibrate)
     _add_learning_commands(sub)

@@ -12,10 +12,15 @@ import numpy as np
 import pytest
 
 import bimanual_gym  # noqa: F401
-from bimanual_gym.cli import main
+from bimanual_gym.cli import build_parser, main
 from bimanual_gym.demos.serialize import load_env_kwargs
 from bimanual_gym.inputs.calibration import CueSchedule, SuitCalibration, run_calibration
-from bimanual_gym.inputs.recording import ChannelRecording, RecordingSource, write_channels
+from bimanual_gym.inputs.recording import (
+    ChannelRecording,
+    RecordingSource,
+    read_channels,
+    write_channels,
+)
 from bimanual_gym.interface.mocap_gloves import HANDS, REST_HAND_POS_M, Mode
 from bimanual_gym.interface.mocap_triggers import FINGERS, calibrate_with_margins
 
@@ -166,10 +171,52 @@ def test_a_cued_session_gives_the_subjects_thresholds_through_gym_make(tmp_path,
 
 def test_a_fist_that_never_closes_the_index_is_refused_and_nothing_is_written(tmp_path, capsys):
     env = _env()
-    rc, out = _calibrate(tmp_path, _cued_session(env, never_close=(0,)))
+    session = _cued_session(env, never_close=(0,))
+    seen = tmp_path / "seen.csv"
+    rc, out = _calibrate(tmp_path, session, "--record", str(seen))
     err = capsys.readouterr().err
     assert rc == 1 and not out.exists()
     assert "left hand: the fist does not close ['index'] by 5 mm" in err
+    # --record keeps what was read, the refused session too: every frame of the schedule.
+    recorded = read_channels(seen, env.action_names)
+    assert len(recorded.time) == len(session.time) == round(3 * 3.0 / env.dt)  # 3 cues of 1 + 2 s
+    np.testing.assert_array_equal(recorded.values[:5], session.values[:5])
+
+
+def test_calibrate_takes_the_sources_options_and_refuses_the_simulated_operator(tmp_path, capsys):
+    out = tmp_path / "subject.json"
+    assert main(["calibrate", "--source", "scripted", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "calibrate reads a person, from a recorded or live source" in err
+    assert "unknown source" not in err and not out.exists()
+    # collect's source options, with the same help (one definition).
+    parser = build_parser()
+    argv = ["--source", "bvh:take.bvh", "--bvh-unit", "0.001", "--max-age", "0"]
+    args = parser.parse_args(["calibrate", *argv, "--out", str(out)])
+    assert args.bvh_unit == 0.001 and args.max_age == 0.0 and not args.raw_emg
+    helps = {}
+    for command in ("collect", "calibrate"):
+        sub = parser._subparsers._group_actions[0].choices[command]
+        helps[command] = {
+            a.dest: a.help for a in sub._actions if a.dest in ("bvh_unit", "max_age", "raw_emg")
+        }
+    assert helps["collect"] == helps["calibrate"] and "bvh" in helps["calibrate"]["max_age"]
+
+
+def test_a_source_that_fails_to_open_closes_the_env(tmp_path, capsys, monkeypatch):
+    closed = []
+
+    def make(env_id, **kwargs):
+        env = gym_make(env_id, **kwargs)
+        close = env.close
+        env.close = lambda: (closed.append(env_id), close())
+        return env
+
+    gym_make = gym.make
+    monkeypatch.setattr(gym, "make", make)
+    argv = ["calibrate", "--source", f"csv:{tmp_path / 'none.csv'}", "--out", str(tmp_path / "o")]
+    assert main(argv) == 1 and "none.csv does not exist" in capsys.readouterr().err
+    assert closed == [ENV_ID]
 
 
 def test_a_fist_let_go_during_its_cue_is_refused(tmp_path, capsys):

@@ -132,3 +132,22 @@ def test_collect_from_lsl_opens_the_streams_of_the_envs_interface(
     assert expected in _error(capsys)
     assert main(["collect", "--env", cap, "--source", "lsl:raw", "--out", str(out)]) == 1
     assert "the Perception Neuron suit streams take no option" in _error(capsys)
+
+
+def test_collect_closes_its_env_when_the_source_fails_to_open(tmp_path, capsys, monkeypatch):
+    from bimanual_gym.demos import scripted
+
+    closed = []
+
+    def make_env(*args, **kwargs):
+        env = real(*args, **kwargs)
+        close = env.close
+        env.close = lambda: (closed.append(args[0]), close())
+        return env
+
+    real = scripted.make_env
+    monkeypatch.setattr(scripted, "make_env", make_env)
+    out = tmp_path / "s"
+    assert main(["collect", "--source", "webcam:0", "--max-age", "0", "--out", str(out)]) == 1
+    assert "--max-age must be > 0" in _error(capsys)
+    assert closed == ["bimanual_gym/BoxPickPlace-v0"] and not out.exists()

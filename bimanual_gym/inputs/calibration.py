@@ -316,7 +316,23 @@ def run_calibration(
     """Cue the operator through ``env``'s interface's poses (module docstring), reading
     ``source`` (reset here, bound to ``env``); returns the fit and every frame read (stamped
     k·dt, the env's channel order: what ``--record`` writes). ``say`` gets the cues and the
-    countdown; ``realtime`` (default ``source.live``) paces the reads to the wall clock."""
+    countdown; ``realtime`` (default ``source.live``) paces the reads to the wall clock.
+    :func:`read_cued_session` and the plan's ``fit`` are its two halves (the command line
+    writes the frames between them, so a refused fit keeps what was read)."""
+    holds, recording = read_cued_session(env, source, schedule, say=say, realtime=realtime)
+    return plan_for(env).fit(holds, env.unwrapped.action_names), recording
+
+
+def read_cued_session(
+    env: gym.Env,
+    source: ChannelSource,
+    schedule: CueSchedule | None = None,
+    *,
+    say: Callable[[str], None] = _stderr,
+    realtime: bool | None = None,
+) -> tuple[dict[str, np.ndarray], ChannelRecording]:
+    """The cued session of :func:`run_calibration` without the fit: per cue, its hold's
+    frames after the settle (what the plan fits), and every frame read."""
     schedule = schedule if schedule is not None else CueSchedule()
     plan = plan_for(env)
     u = env.unwrapped
@@ -353,9 +369,8 @@ def run_calibration(
                 time.sleep(due - now)
         rows[k] = np.asarray(source.read(k * dt), dtype=np.float64)[order]
     say("done")
-    frames = {}
+    holds = {}
     for i, cue in enumerate(plan.cues):
         first = i * (countdown + hold) + countdown
-        frames[cue.name] = rows[first + settle : first + hold]
-    recording = ChannelRecording(np.arange(total) * dt, rows, tuple(u.action_names))
-    return plan.fit(frames, u.action_names), recording
+        holds[cue.name] = rows[first + settle : first + hold]
+    return holds, ChannelRecording(np.arange(total) * dt, rows, tuple(u.action_names))
