@@ -1,11 +1,12 @@
 # The README's two commands: `make demo` (main job) and `make test`. Both set everything up.
 #
-# Dependencies (core + the [dev] extra: tests, lerobot, LSL, gamepad) go into a virtual environment cached
-# outside the clone, keyed on the dependency spec (the requirements of core + [dev] that
-# pyproject.toml lists, and constraints.txt: an edit elsewhere in pyproject.toml, or to an extra
-# [dev] does not take, keeps the environment), so a fresh clone reuses it; building it once takes about 5 minutes and 8.5 GB (lerobot brings a CUDA
-# build of torch). The package itself is installed in editable mode from the current clone on
-# every run (a second or two).
+# Dependencies (core + the [dev] extra: tests, lerobot, LSL, gamepad) go into a virtual
+# environment cached outside the clone and keyed on what it installs: the requirements of core
+# and [dev] as pyproject.toml lists them, and constraints.txt. Editing anything else in
+# pyproject.toml (tool settings, an extra other than [dev]) keeps the cached environment, and a
+# fresh clone reuses it. Building it once takes about 5 minutes and 8.5 GB (lerobot brings a
+# CUDA build of torch). The package itself is installed in editable mode from the current clone
+# on every run (a second or two).
 
 PYTHON ?= python3
 SPEC_HASH := $(shell { $(PYTHON) scripts/list_requirements.py dev; cat constraints.txt; } | sha256sum | cut -c1-16)

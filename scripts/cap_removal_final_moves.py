@@ -33,9 +33,13 @@ if __name__ == "__main__":
             print(
                 f"  {phase}: {np.mean(d):.1f} s mean ({min(d):.1f}-{max(d):.1f}) over the successes"
             )
+    # A failure's phase durations as the metrics give them: 0 s is a phase not reached or one
+    # reached in the step that ended the one before (the metrics do not tell which, so no
+    # phase is called done from its duration).
     for r in results:
-        if not r.success:  # which phases it finished, and when it ended
-            done = [p for p in (*PHASES, *FINAL_PHASES) if r.metrics[f"duration_{p}_s"] > 0]
-            print(f"  seed {r.seed}: {r.failure or 'time'} after {', '.join(done) or 'nothing'}")
+        if not r.success:
+            phases = (*PHASES, *FINAL_PHASES)
+            durations = ", ".join(f"{p} {r.metrics[f'duration_{p}_s']:.1f} s" for p in phases)
+            print(f"  seed {r.seed}: {r.failure or 'time'}; phase durations: {durations}")
     open_commands = sum(r.metrics["commands_while_hands_open"] for r in results)
     print(f"  commands while both hands were open: {open_commands:g}")

@@ -282,8 +282,7 @@ def test_with_the_final_moves_the_simulated_operator_concludes_002s_experiment()
     ]
     successes = sum(r.success for r in results)
     failures = {r.seed: r.failure or "time" for r in results if not r.success}
-    print(f"\nCapRemoval with the final moves: {successes}/6 successes; failures: {failures}")
-    assert successes >= 4  # the 50 episodes' rate, 0.8, allows 4.8 of 6
+    assert successes >= 4, failures  # the 50 episodes' rate, 0.8, allows 4.8 of 6
     for r in results:
         assert r.metrics["commands_while_hands_open"] == 0.0
     m = results[0].metrics

@@ -48,9 +48,9 @@ conservative; D, the deflection damping and the bearings' friction only dissipat
 and its compensation cancel on every body (all carry ``gravcomp``), so S has no gravity term.
 V taken at the link hands H(q) is no storage of this controller: its rate differs from S's by
 d/dt [V(q) - V(θ)], which follows the oscillating joint deflection, and in the tests'
-scenario it gains ~1 % of its value in the first 0.2 s at any time step (what a test once
-allowed as "up to 0.2 % a step"; not the integrator's: with S no step of implicitfast at 1 ms
-gains, tests/test_two_arm_compliance.py). 004's eq. 5 evaluates V at q̄(θ); with our
+scenario it gains ~1 % of its value in the first 0.2 s at any time step (the controller's
+choice of storage, not the integrator's: with S no step of implicitfast at 1 ms gains,
+tests/test_two_arm_compliance.py). 004's eq. 5 evaluates V at q̄(θ); with our
 q̄(θ) ≈ θ (above) the storage takes it at θ.
 
 The torso: a :class:`JointReference` for ``"torso"`` sets the posture the nullspace term pulls
