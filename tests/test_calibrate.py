@@ -250,7 +250,8 @@ def test_the_python_function_takes_any_source_and_leaves_countdowns_out():
         env, RecordingSource(_cued_session(env.unwrapped)), schedule, say=lines.append
     )
     assert lines[0].startswith("cue 1/3") and lines[-1] == "done"
-    assert schedule.cue_times(3) == [(1.0, 3.0), (4.0, 6.0), (7.0, 9.0)]
+    # At 60 Hz: cue i's hold is [i·3 s + 1 s, (i + 1)·3 s), its first 0.5 s left out.
+    assert schedule.holds(3, 1 / 60) == [slice(90, 180), slice(270, 360), slice(450, 540)]
     assert frames.values.shape == (540, len(env.unwrapped.action_names))
     # The countdown frames show the previous pose: fitting them as the cue would fail.
     u = env.unwrapped

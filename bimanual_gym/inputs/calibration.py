@@ -59,6 +59,7 @@ from bimanual_gym.interface.mocap_triggers import (
     MIN_HELD_FRACTION,
     TriggerCalibration,
     calibrate_with_margins,
+    valid_samples,
 )
 from bimanual_gym.interface.myo_armbands import (
     SEGMENTS,
@@ -96,10 +97,12 @@ class CueSchedule:
         """Countdown, hold and settle in operator steps of ``dt``."""
         return (round(self.countdown_s / dt), round(self.hold_s / dt), round(self.settle_s / dt))
 
-    def cue_times(self, n_cues: int) -> list[tuple[float, float]]:
-        """Each cue's hold, (start, end) [s] after the session's start (module docstring)."""
-        period = self.countdown_s + self.hold_s
-        return [(i * period + self.countdown_s, (i + 1) * period) for i in range(n_cues)]
+    def holds(self, n_cues: int, dt: float) -> list[slice]:
+        """Each cue's hold after its settle, in operator steps of ``dt`` from the session's
+        start (module docstring): the frames the fit gets."""
+        countdown, hold, settle = self.steps(dt)
+        period = countdown + hold
+        return [slice(i * period + countdown + settle, (i + 1) * period) for i in range(n_cues)]
 
 
 @dataclass(frozen=True)
@@ -248,11 +251,8 @@ class ArmbandCalibration:
 
 
 def _finite(cue: str, x: np.ndarray) -> np.ndarray:
-    """The cue's samples without a non-finite value (dropouts); at least 5."""
-    x = x[np.all(np.isfinite(x), axis=1)]
-    if len(x) < 5:
-        raise ValueError(f"the {cue} cue has {len(x)} valid samples, at least 5 needed")
-    return x
+    """The cue's (T, n) samples without a non-finite row (mocap_triggers.valid_samples)."""
+    return valid_samples(f"{cue} cue", x, x.shape[1])
 
 
 def _mean_quat(cue: str, q: np.ndarray) -> np.ndarray:
@@ -341,7 +341,7 @@ def read_cued_session(
     check_channel_names(source.action_names, u.action_names, type(source).__name__)
     index = {name: i for i, name in enumerate(source.action_names)}
     order = np.array([index[name] for name in u.action_names])
-    countdown, hold, settle = schedule.steps(dt)
+    countdown, hold, _ = schedule.steps(dt)
     total = len(plan.cues) * (countdown + hold)
     if source.n_steps is not None and source.n_steps < total:
         raise ValueError(
@@ -369,8 +369,6 @@ def read_cued_session(
                 time.sleep(due - now)
         rows[k] = np.asarray(source.read(k * dt), dtype=np.float64)[order]
     say("done")
-    holds = {}
-    for i, cue in enumerate(plan.cues):
-        first = i * (countdown + hold) + countdown
-        holds[cue.name] = rows[first + settle : first + hold]
+    windows = schedule.holds(len(plan.cues), dt)
+    holds = {cue.name: rows[held] for cue, held in zip(plan.cues, windows, strict=True)}
     return holds, ChannelRecording(np.arange(total) * dt, rows, tuple(u.action_names))

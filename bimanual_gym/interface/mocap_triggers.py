@@ -140,15 +140,15 @@ def calibrate_with_margins(
     thumb_up_rad: np.ndarray,
 ) -> TriggerCalibration:
     """:func:`calibrate`, with the medians, margins and held fractions behind the thresholds."""
-    open_x = _valid("open hand", open_distances_m, 4)
-    fist_x = _valid("fist", fist_distances_m, 4)
+    open_x = valid_samples("open hand", open_distances_m, 4)
+    fist_x = valid_samples("fist", fist_distances_m, 4)
     open_m, fist_m = np.median(open_x, axis=0), np.median(fist_x, axis=0)
     gap = open_m - fist_m
     bad = [FINGERS[i] for i in np.flatnonzero(gap <= 0.005)]
     if bad:
         raise ValueError(f"the fist does not close {bad} by 5 mm or more: recalibrate")
-    in_x = _valid("thumb in", thumb_in_rad, 3)
-    up_x = _valid("thumbs-up", thumb_up_rad, 3)
+    in_x = valid_samples("thumb in", thumb_in_rad, 3)
+    up_x = valid_samples("thumbs-up", thumb_up_rad, 3)
     thumb_in, up = np.median(in_x, axis=0), np.median(up_x, axis=0)
     axis = int(np.argmax(up - thumb_in))
     span = float(up[axis] - thumb_in[axis])
@@ -186,10 +186,19 @@ def calibrate_with_margins(
     )
 
 
-def _valid(what: str, samples: np.ndarray, width: int) -> np.ndarray:
-    """The finite rows of (samples, width); at least 5 of them."""
+# A held pose's calibration needs at least this many valid (all-finite) samples.
+MIN_VALID_SAMPLES = 5
+
+
+def valid_samples(what: str, samples: np.ndarray, width: int) -> np.ndarray:
+    """The finite rows of (samples, width) (a dropout's rows left out); a ValueError naming
+    ``what`` when fewer than :data:`MIN_VALID_SAMPLES` remain. The one rule of every cued
+    calibration (the suit's here, the armbands' in inputs/calibration.py)."""
     x = np.asarray(samples, dtype=float).reshape(-1, width)
     x = x[np.all(np.isfinite(x), axis=1)]
-    if len(x) < 5:
-        raise ValueError(f"calibration needs at least 5 valid samples of the {what}, got {len(x)}")
+    if len(x) < MIN_VALID_SAMPLES:
+        raise ValueError(
+            f"calibration needs at least {MIN_VALID_SAMPLES} valid samples of the {what}, "
+            f"got {len(x)}"
+        )
     return x
