@@ -547,8 +547,8 @@ def runner_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _strategies_help() -> str:
-    """Every registered family's strategies, the default first: ``box: dual-arm, single-arm;
-    ...`` (the families register on importing the package)."""
+    """Every registered family's strategies, the default first: ``myo: dual-arm, single-arm;
+    kinect: gesture_stiffness; ...`` (the families register on importing the package)."""
     import bimanual_gym  # noqa: F401
     from bimanual_gym.envs.registry import families
 
