@@ -35,11 +35,13 @@ camera is flipped back by the source (``WebcamSource(mirror=True)``).
   anywhere); they are placed in the body's frame at the pose's wrist, scaled by the least-squares
   factor that fits their wrist → index and pinky knuckles (5, 17) and thumb knuckle (2) to the
   pose's (19, 17, 21 and their right counterparts). Both frames have the image's axes, so no
-  rotation is fitted (four noisy points would turn a rotation's error into the thumb's).
-  Without the hand: HandTip is *not tracked* (Pose has no finger tip; 001's interface then
-  recognises no gesture and holds the stiffness) and Thumb is the pose's thumb knuckle,
-  *inferred* (Kinect's Thumb is the tip: the forearm-thumb plane of 001 Fig. 4 tilts by the
-  knuckle's offset, and the wrist angles φ5…φ7 with it).
+  rotation is fitted (four noisy points would turn a rotation's error into the thumb's). A
+  hand no positive factor fits (its knuckles on its wrist's point — a degenerate tracker
+  result — or pointing away from the pose's) counts as not found. Without the hand: HandTip is
+  *not tracked* (Pose has no finger tip; 001's interface then recognises no gesture and holds
+  the stiffness) and Thumb is the pose's thumb knuckle, *inferred* (Kinect's Thumb is the tip:
+  the forearm-thumb plane of 001 Fig. 4 tilts by the knuckle's offset, and the wrist angles
+  φ5…φ7 with it).
 
 **Tracking states** from Pose's visibility v (the likelihood that the landmark is visible, not
 occluded): *tracked* v ≥ ``tracked_visibility`` (0.8, ours), *inferred* v ≥

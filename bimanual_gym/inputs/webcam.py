@@ -26,7 +26,7 @@ its image would swap the arms: ``mirror=True`` flips each image back before trac
 
 Which camera: ``OpenCvCamera(device)`` takes OpenCV's index (``/dev/video<N>`` on Linux) or
 anything ``cv2.VideoCapture`` opens (an IP camera's URL). On the command line:
-``bimanual-gym collect --env bimanual_gym/ShelfBricks-v0 --source webcam[:INDEX]``. A video
+``bimanual-gym collect --env bimanual_gym/ShelfBricks-v0 --source webcam[:INDEX|URL]``. A video
 filmed earlier: :func:`video_recording`, or ``python -m bimanual_gym.inputs.webcam VIDEO
 OUT.csv``, then ``--source csv:OUT.csv``.
 """
