@@ -13,6 +13,12 @@ A layer may also shape what the operator's devices render: an optional method
 (``interface.feedback_layout``) and what earlier layers render, and returns what is rendered
 (the haptic assistance of 003 is such a layer; without one, devices render nothing).
 
+A layer that supplies some arms' references *in place of* the operator (a robot policy,
+:class:`~bimanual_gym.wrappers.RobotPolicy`) names those arms in an attribute ``drives``; the
+env tells the task (its optional ``policy_drives(sides)``), so a task whose trial starts when
+the operator first commands an arm (003 §V-A: at the first deadman press) starts it for those
+arms at the first step, when the policy does.
+
 References are the typed ones of :mod:`bimanual_gym.control.references`, keyed by robot part;
 this module knows no concrete controller or device: a direct mapping maps the interface's parts
 to the robot's parts by a declared correspondence.

@@ -168,3 +168,25 @@ def test_bad_use(operator):
     layer.reset()
     with pytest.raises(RuntimeError, match="no references"):
         layer({}, {})
+
+
+def test_trial_of_a_policy_driven_arm_starts_at_the_first_step():
+    """003's T2 metrics run from the first deadman press; a robot policy at the hook presses
+    none (the operator rests), so its arm's trial starts at the first step instead — without
+    the policy the same resting operator never starts it."""
+    wipe = "bimanual_gym/WhiteboardWipe-v0"
+
+    def run(env):
+        env.reset(seed=0)
+        rest = env.unwrapped.home_action()
+        for _ in range(10):
+            _, _, _, _, info = env.step(rest)
+        return info["metrics"]["duration_s"]
+
+    hold = gym.make(wipe)
+    hold.reset(seed=0)
+    u = hold.unwrapped
+    hold.step(u.home_action())  # the resting operator's references: the policy holds them
+    row = np.concatenate([u.controller.reference_row(s, u.arm_targets[s]) for s in u.sides])
+    assert run(gym.make(wipe)) == 0.0
+    assert run(RobotPolicy(gym.make(wipe), lambda obs: row)) > 0.15  # 10 steps of 20 ms

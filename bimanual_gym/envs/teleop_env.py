@@ -285,8 +285,13 @@ class TeleopEnv(gym.Env):
         return self.interface.action_for(self.task.home_hand_poses)
 
     def install_autonomy(self, layer: AutonomyLayer) -> None:
-        """Append a layer to the autonomy chain (what shared-autonomy wrappers call)."""
+        """Append a layer to the autonomy chain (what shared-autonomy wrappers call); a layer
+        that ``drives`` arms in place of the operator is announced to the task
+        (:mod:`bimanual_gym.autonomy`)."""
         self.autonomy.append(layer)
+        drives = tuple(getattr(layer, "drives", ()))
+        if drives and hasattr(self.task, "policy_drives"):
+            self.task.policy_drives(drives)
 
     # -- gym API ----------------------------------------------------------------------------
     def reset(

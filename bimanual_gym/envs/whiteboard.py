@@ -45,8 +45,9 @@ Our readings, where 003 is silent (each is a config field):
   003's trials (003 ran the tasks apart: T1 and T2 took 89 s and 92 s on average).
 * **Metrics** (003 §V-A, :mod:`~bimanual_gym.envs.surface_metrics`): T1's on the board's pose,
   T2's on the eraser (pose, force, torque, alignment with the board, wiped cells); the trial
-  starts at the first deadman press (003 §V-A). ``WhiteboardClean`` reports both, prefixed
-  ``pose/`` and ``wipe/``, each from its device's first deadman press to the episode's end.
+  starts at the first deadman press (003 §V-A; for an arm a robot policy drives at the autonomy
+  hook, at the first step). ``WhiteboardClean`` reports both, prefixed ``pose/`` and ``wipe/``,
+  each from its device's first deadman press to the episode's end.
 """
 
 from __future__ import annotations
@@ -213,6 +214,8 @@ class Whiteboard:
             ]
         )
         self._metrics = {t: sm.SurfaceMetrics(c.metrics, pattern=None) for t in c.subtasks}
+        # Arms a robot policy drives at the autonomy hook: their trial starts at the first step.
+        self._policy_sides: set[str] = set()
         self._episode = _Episode()
         self._reading: tuple[float, ToolReading] | None = None
         self._ink: Ink | None = None
@@ -368,7 +371,7 @@ class Whiteboard:
         ep = self._episode
         for task, metrics in self._metrics.items():
             side = "left" if task == "pose" else "right"
-            ep.started[task] |= engaged.get(side, False)
+            ep.started[task] |= engaged.get(side, False) or side in self._policy_sides
             if not ep.started[task]:
                 continue  # 003 §V-A: the trial starts at the first deadman press
             if task == "pose":
@@ -384,6 +387,12 @@ class Whiteboard:
                     board_quat_wxyz=r.board_quat,
                     wiped=self._ink.wiped,
                 )
+
+    def policy_drives(self, sides: tuple[str, ...]) -> None:
+        """A robot policy supplies these arms' references (:mod:`bimanual_gym.autonomy`): no
+        operator presses their device's deadman, so their trial starts at the first step (the
+        policy commands from it), where 003 §V-A starts the operator's at the first press."""
+        self._policy_sides |= set(sides)
 
     def tool_force_world(self, data: mujoco.MjData) -> np.ndarray:
         """The environment's force on the eraser [N], world (CS0) axes: what the Omni renders."""

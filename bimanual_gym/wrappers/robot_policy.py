@@ -53,6 +53,7 @@ class RobotPolicyLayer:
             )
         self.controller = controller
         self.sides = tuple(s for s in all_sides if s in sides)  # the env's order
+        self.drives = self.sides  # in place of the operator (bimanual_gym.autonomy)
         names = [controller.reference_names(side) for side in self.sides]
         self.reference_names: tuple[str, ...] = tuple(n for side in names for n in side)
         bounds = np.cumsum([0, *(len(n) for n in names)])
