@@ -45,7 +45,7 @@ import numpy as np
 
 from bimanual_gym.control.impedance import add_site_actuators, add_target_frame
 from bimanual_gym.control.references import Dispatch, JointReference, check_keys
-from bimanual_gym.robots.baxter import BAXTER, BAXTER_FLOOR_Z_M, baxter_parts, baxter_spec
+from bimanual_gym.robots.baxter import BAXTER_FLOOR_Z_M, BaxterRobots
 from bimanual_gym.robots.parts import ArmHandles, RobotPart, arm_handles, arm_parts
 
 _AFFINE = mujoco.mjtBias.mjBIAS_AFFINE
@@ -304,21 +304,13 @@ class BiomimeticController:
 
 
 @dataclass(frozen=True)
-class BaxterBiomimetic:
+class BaxterBiomimetic(BaxterRobots):
     """Baxter's arms ``sides`` (001 leads the left one) under the biomimetic controller: the
     ``Robots`` of 001's tasks."""
 
-    arm = BAXTER
     sides: tuple[str, ...] = ("left",)
     floor_z: float = BAXTER_FLOOR_Z_M
     config: BiomimeticConfig = field(default_factory=BiomimeticConfig)
-
-    @property
-    def parts(self) -> tuple[RobotPart, ...]:
-        return baxter_parts(self.sides)
-
-    def new_spec(self) -> mujoco.MjSpec:
-        return baxter_spec()
 
     def build(self, spec: mujoco.MjSpec) -> None:
         add_biomimetic_control(spec, self.parts)

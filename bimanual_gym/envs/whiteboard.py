@@ -80,8 +80,7 @@ from bimanual_gym.envs.whiteboard_cell.scene import (
 )
 from bimanual_gym.envs.whiteboard_cell.tool_wrench import ToolWrench
 from bimanual_gym.geometry import mat_to_quat, quat_dot_angle
-from bimanual_gym.robots.baxter import BAXTER, baxter_parts, baxter_spec
-from bimanual_gym.robots.parts import RobotPart
+from bimanual_gym.robots.baxter import BAXTER, BaxterRobots
 
 __all__ = [
     "BOARD_HALF_M",
@@ -97,21 +96,12 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class BaxterArms:
+class BaxterArms(BaxterRobots):
     """Baxter's arms ``sides`` (both, as 003 uses them; one alone, as 001 leads it) under 003's
     kinematic PID: the ``Robots`` of the whiteboard tasks."""
 
-    arm = BAXTER
-    sides: tuple[str, ...] = ("left", "right")
     floor_z: float = FLOOR_Z_M
     servo_config: KinematicConfig = field(default_factory=KinematicConfig)
-
-    @property
-    def parts(self) -> tuple[RobotPart, ...]:
-        return baxter_parts(self.sides)
-
-    def new_spec(self) -> mujoco.MjSpec:
-        return baxter_spec()
 
     def build(self, spec: mujoco.MjSpec) -> None:
         add_joint_servos(spec, self.parts, self.servo_config.servo)

@@ -8,6 +8,8 @@ names (before the side prefix) the rest of the package needs, as
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 
 from bimanual_gym.robots.parts import ASSETS, ArmModel, RobotPart
@@ -58,3 +60,21 @@ def baxter_spec() -> mujoco.MjSpec:
         # Arms under control never sleep (the policy belongs to the root of each moving tree).
         spec.joint(f"{side}/{BAXTER_JOINTS[0]}").parent.sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
     return spec
+
+
+@dataclass(frozen=True)
+class BaxterRobots:
+    """Baxter's arms ``sides`` in Baxter's own scene: what the ``Robots`` of 001's and 003's
+    tasks share (:class:`~bimanual_gym.control.biomimetic.BaxterBiomimetic`,
+    :class:`~bimanual_gym.envs.whiteboard.BaxterArms`); each adds ``floor_z``, the actuators of
+    its controller (``build``) and the controller."""
+
+    arm = BAXTER
+    sides: tuple[str, ...] = ("left", "right")
+
+    @property
+    def parts(self) -> tuple[RobotPart, ...]:
+        return baxter_parts(self.sides)
+
+    def new_spec(self) -> mujoco.MjSpec:
+        return baxter_spec()
