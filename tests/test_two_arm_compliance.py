@@ -79,6 +79,15 @@ def _random_state(model, data, rng) -> None:
     mujoco.mj_kinematics(model, data)
 
 
+def _controlled(rng, config: ImpedanceConfig):
+    """The scene (rigid, no gravity) at a random state, its controller reset there."""
+    robots, model, data = _scene()
+    _random_state(model, data, rng)
+    ctrl = robots.controller(model, config, 0.02)
+    ctrl.reset(data)
+    return model, data, ctrl
+
+
 def _random_psd(rng, scale: float) -> np.ndarray:
     a = rng.normal(size=(3, 3))
     return scale * (a @ a.T / 3.0 + 0.2 * np.eye(3))
@@ -136,10 +145,7 @@ def _potential(model, data, refs, prefix="") -> float:
 @pytest.mark.parametrize("seed", range(4))
 def test_torques_are_the_gradient_of_the_potential(seed):
     rng = np.random.default_rng(seed)
-    robots, model, data = _scene()
-    _random_state(model, data, rng)
-    ctrl = robots.controller(model, ImpedanceConfig(null_stiffness=0.0, null_damping=0.0), 0.02)
-    ctrl.reset(data)
+    model, data, ctrl = _controlled(rng, ImpedanceConfig(null_stiffness=0.0, null_damping=0.0))
     desired = {}
     for side in SIDES:
         p, q, _ = _hand(model, data, side)
@@ -184,10 +190,7 @@ def test_anisotropic_rotational_stiffness_is_the_gradient_to_first_order():
     """½ rᵀ K_r r with an anisotropic K_r: MuJoCo's torque -K_r r differs from the exact gradient
     by O(|r|) relative (module docstring); at |r| = 0.01 rad the difference is below 1 %."""
     rng = np.random.default_rng(9)
-    robots, model, data = _scene()
-    _random_state(model, data, rng)
-    ctrl = robots.controller(model, ImpedanceConfig(null_stiffness=0.0, null_damping=0.0), 0.02)
-    ctrl.reset(data)
+    model, data, ctrl = _controlled(rng, ImpedanceConfig(null_stiffness=0.0, null_damping=0.0))
     desired = {}
     for side in SIDES:
         p, q, _ = _hand(model, data, side)
@@ -354,10 +357,7 @@ def test_coupling_spring_alone_pulls_the_hands_equal_and_opposite():
     at its site, the level frame on the left hand -f, which the frame (1 g) hands on to the left
     hand through its constraint: the left arm's joints get J_lᵀ (-f)."""
     rng = np.random.default_rng(4)
-    robots, model, data = _scene()
-    _random_state(model, data, rng)
-    ctrl = robots.controller(model, ImpedanceConfig(null_stiffness=0.0), 0.02)
-    ctrl.reset(data)
+    model, data, ctrl = _controlled(rng, ImpedanceConfig(null_stiffness=0.0))
     desired = {side: _hand(model, data, side)[:2] for side in SIDES}
     squeeze = {"left": np.array([0.0, -0.05, 0.02]), "right": np.array([0.0, 0.05, 0.0])}
     commanded = {s: (desired[s][0] + squeeze[s], desired[s][1]) for s in SIDES}
