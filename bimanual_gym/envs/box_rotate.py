@@ -107,16 +107,12 @@ class BoxRotate(box_workcell.BoxTask):
         self._episode = _Episode(grip=self.reset_box(data, rng))
 
     # -- per step -----------------------------------------------------------------------------
-    def rotation_rad(self, data: mujoco.MjData) -> float:
-        """θ: the box's signed rotation about world y since the start [rad]."""
-        return self.rotation_about_y_rad(data)
-
     def observe(self, data: mujoco.MjData) -> np.ndarray:
         ep = self._episode
         return np.concatenate(
             (
                 box_workcell.observe_box(data, self.box),
-                (self.rotation_rad(data), float(ep.lifted)),
+                (self.turn_about_y_rad(data), float(ep.lifted)),
             )
         )
 
@@ -125,7 +121,7 @@ class BoxRotate(box_workcell.BoxTask):
     ) -> StepOutcome:
         ep = self._episode
         box = self.watch.read(data)
-        theta = self.rotation_rad(data)
+        theta = self.turn_about_y_rad(data)
         off_target = abs(abs(theta) - TARGET_ROTATION_RAD)
         rotated = off_target <= self.config.rotation_tolerance_rad
 

@@ -105,16 +105,12 @@ class BoxTilt(box_workcell.BoxTask):
         self._episode = _Episode(grip=self.reset_box(data, rng))
 
     # -- per step -----------------------------------------------------------------------------
-    def tilt_rad(self, data: mujoco.MjData) -> float:
-        """φ: the box's signed tilt about world y since the start [rad], ccw positive."""
-        return self.rotation_about_y_rad(data)
-
     def observe(self, data: mujoco.MjData) -> np.ndarray:
         ep = self._episode
         return np.concatenate(
             (
                 box_workcell.observe_box(data, self.box),
-                (self.tilt_rad(data), ep.max_ccw_rad, ep.max_cw_rad, float(ep.lifted)),
+                (self.turn_about_y_rad(data), ep.max_ccw_rad, ep.max_cw_rad, float(ep.lifted)),
                 self.goal_pos,
             )
         )
@@ -124,7 +120,7 @@ class BoxTilt(box_workcell.BoxTask):
     ) -> StepOutcome:
         ep = self._episode
         box = self.watch.read(data)
-        phi = self.tilt_rad(data)
+        phi = self.turn_about_y_rad(data)
         gx, gy = self.goal_pos[0], self.goal_pos[1]
         half_area = AREA_SIDE_M / 2
         in_area = abs(box.x - gx) <= half_area and abs(box.y - gy) <= half_area

@@ -214,9 +214,9 @@ class BoxTask:
         self._start_quat = data.qpos[self.box.qpos][3:].copy()
         return GripRecord(self.watch.sides)
 
-    def rotation_about_y_rad(self, data: mujoco.MjData) -> float:
+    def turn_about_y_rad(self, data: mujoco.MjData) -> float:
         """The box's signed rotation about world y since the start [rad]
-        (:func:`rotation_about_y_rad`)."""
+        (:func:`rotation_about_y_rad`): 000's θ (rotation task) and φ (tilting task)."""
         return rotation_about_y_rad(data.xquat[self.box.body], self._start_quat)
 
 
