@@ -1,12 +1,12 @@
 """One table of every learner beside the scripted operator, per task (issue 13): the RL runs of
 ``scripts/train_sb3.py`` (a folder of run folders with ``result.json``, and the scripted
 operator on their seeds and horizon, ``scripted_<task>.json``) and the ``bimanual-gym train``
-runs (``results.json``; the demonstrator's row from ``scripts/bc_table.py --scripted``, passed as
-a run folder's JSON or left out).
+runs (``results.json``; the demonstrator on the BC test seeds is ``scripts/bc_table.py
+--scripted``'s).
 
     python scripts/learning_table.py --rl docs/results/rl \\
-        --bc BoxPickPlace=docs/results/bc/session7/act \\
-             BoxPickPlace=docs/results/bc/session7/act_fixedK --scripted BoxPickPlace=100
+        --bc BoxPickPlace=docs/results/bc/session7/act_20min_step1500 \\
+             BoxPickPlace=docs/results/bc/session7/act_fixedK
 
 Each row says what it was trained on, for how long, and on which seeds and horizon it was tested:
 the RL evaluation (seeds 10000-, a fixed horizon) and the BC test (seeds 200000-, twice the
@@ -21,7 +21,6 @@ import json
 from pathlib import Path
 
 from bimanual_gym.baselines.sb3 import EVAL_SEED0, task_name
-from bimanual_gym.learning.train import TEST_SEED as BC_TEST_SEED0
 from bimanual_gym.learning.train import TrainConfig
 
 METRICS = {
@@ -103,22 +102,6 @@ def bc_row(task: str, run: Path) -> str:
     )
 
 
-def scripted_row(task: str, episodes: int) -> str:
-    """The demonstrator (``bimanual-gym collect``'s default simulated operator) on the BC test
-    seeds, as ``scripts/bc_table.py --scripted`` runs it."""
-    from bimanual_gym.demos.scripted import default_strategy
-    from bimanual_gym.learning.evaluate import demonstrator_row
-
-    env_id = f"bimanual_gym/{task}-v0"
-    strategy = default_strategy(env_id)
-    r = demonstrator_row(env_id, range(BC_TEST_SEED0, BC_TEST_SEED0 + episodes), strategy)
-    return (
-        f"| {task} | scripted operator ({strategy}; the demonstrator) | — | — | "
-        f"seeds {BC_TEST_SEED0}-{BC_TEST_SEED0 + episodes - 1}, the task's time limit | "
-        f"{_rate(r['successes'], r['episodes'], r['ci95'])} | {_metrics(task, r['metrics'])} |"
-    )
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -131,13 +114,6 @@ def main() -> None:
         metavar="TASK=RUN",
         help="bimanual-gym train --out folders, or evaluate --out folders of one checkpoint",
     )
-    parser.add_argument(
-        "--scripted",
-        nargs="*",
-        default=[],
-        metavar="TASK=N",
-        help="also the demonstrator (collect's simulated operator) on the first N BC test seeds",
-    )
     args = parser.parse_args()
 
     def pairs(specs: list[str], flag: str) -> list[tuple[str, str]]:
@@ -148,7 +124,6 @@ def main() -> None:
 
     rows = rl_rows(args.rl) if args.rl else []
     rows += [(task, bc_row(task, Path(run))) for task, run in pairs(args.bc, "--bc")]
-    rows += [(task, scripted_row(task, int(n))) for task, n in pairs(args.scripted, "--scripted")]
     order = list(dict.fromkeys(task for task, _ in rows))
     print(HEAD)
     for task in order:
