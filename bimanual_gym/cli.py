@@ -403,6 +403,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         val_episodes=args.val_episodes,
         test_episodes=args.episodes,
         max_demos=args.max_demos,
+        keep_idle_start=args.keep_idle_start,
         seed=args.seed,
     )
     train.train(args.dataset, args.out, config, model)
@@ -517,6 +518,12 @@ def _add_learning_commands(sub) -> None:
     p.add_argument("--episodes", type=int, default=100, help="test episodes of the best one")
     p.add_argument(
         "--max-demos", type=int, default=None, help="use the first N demonstrations; none: all"
+    )
+    p.add_argument(
+        "--keep-idle-start",
+        action="store_true",
+        help="autonomy target: keep each demonstration's frames before the operator's first "
+        "command (dropped by default: a robot policy has no reaction time to imitate)",
     )
     p.add_argument("--lr", type=float, default=None, help="learning rate; none: the model's")
     p.add_argument("--history", type=int, default=1, help="mlp: observations it sees")

@@ -76,6 +76,33 @@ def test_learning_env_and_shaping_term():
     )
 
 
+def test_box_progress_pays_change_not_distance():
+    """BoxPickPlace's ``progress`` term cancels the task's per-step distance and handling
+    terms and pays their change: over an episode the handling terms and it sum to Φ_last − Φ_first
+    (telescoping), so holding still earns about nothing where the task's own terms charge
+    every step."""
+    env = sb3.make_learning_env("bimanual_gym/BoxPickPlace-v0", episode_s=0.4)
+    weights = sb3.BOX_PROGRESS_WEIGHTS
+    for action in (np.zeros(env.action_space.shape, np.float32), None):
+        env.reset(seed=3)
+        env.action_space.seed(3)
+        own, shaped, phis = 0.0, 0.0, []
+        while True:
+            a = env.action_space.sample() if action is None else action
+            _, reward, terminated, truncated, info = env.step(a)
+            terms = info["reward_terms"]
+            assert reward == pytest.approx(sum(terms.values()))
+            own += sum(terms[n] for n in weights)
+            shaped += sum(terms[n] for n in weights) + terms["progress"]
+            phis.append(sum(w * terms[n] for n, w in weights.items()))
+            if terminated or truncated:
+                break
+        assert shaped == pytest.approx(phis[-1] - phis[0], abs=1e-9)
+        assert own < -5.0  # the task's own: ~0.35 a step for the box's distance to the goal
+        if action is not None:
+            assert abs(shaped) < 0.5  # holding still: nothing gained, nothing charged
+
+
 def test_config_validation():
     with pytest.raises(ValueError, match="algo"):
         sb3.RLConfig(algo="dqn")

@@ -23,6 +23,7 @@ from bimanual_gym.demos import lerobot_export
 from bimanual_gym.demos.recording import SessionRecorder
 from bimanual_gym.learning.data import (
     LabelSpace,
+    idle_start_rows,
     input_columns,
     load_demonstrations,
     stiffness_columns,
@@ -89,6 +90,18 @@ def test_demonstrations_through_lerobot(dataset):
     assert pad.tolist() == [[False, False, True, True]]
     with pytest.raises(ValueError, match="no successful episodes"):
         load_demonstrations(dataset)  # two cut-short episodes: neither successful
+
+
+def test_idle_start_rows_drop_the_operators_reaction_only():
+    """The frames before the operator's first command go, but for the last hold (003's deadman
+    press 37 frames in); an episode that moves from its second frame on (the armbands' tremor)
+    or never moves keeps every frame; a later pause (a clutch) stays."""
+    hold, a, b = [0.0, 1.0], [0.2, 1.0], [0.3, 0.0]
+    label = np.array([hold, hold, hold, a, b, a, a, hold, a, b, b, b, b])
+    episode = np.array([0] * 7 + [1] * 3 + [2] * 3)
+    idle = idle_start_rows(label, episode)
+    assert idle.tolist() == [True, True] + [False] * 11
+    assert not idle_start_rows(label[:1], episode[:1]).any()
 
 
 def test_label_space_constant_and_fixed_stiffness(dataset):

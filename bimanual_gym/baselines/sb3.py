@@ -70,9 +70,11 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
 
 
 # -- shaping: named reward terms some tasks need to learn --------------------------------------
+# A term is ``term(env, terms, last_terms) -> float``: the unwrapped task's env, this step's
+# own reward terms and the previous step's (None at an episode's first step).
 
 
-def eraser_approach(env: gym.Env) -> float:
+def eraser_approach(env: gym.Env, terms: dict[str, float], last: dict[str, float] | None) -> float:
     """WhiteboardWipe: −0.01 × the distance [m] from the eraser's felt face to the board's face
     centre, per step. The task's own terms pay only once the felt touches the ink
     (``wiped``, ``force_in_bounds``); the eraser starts 18 cm off the board, a distance random
@@ -82,8 +84,34 @@ def eraser_approach(env: gym.Env) -> float:
     return -0.01 * float(np.linalg.norm(reading.eraser_pos - reading.board_pos))
 
 
+# Φ's weight on each of BoxPickPlace's own per-step terms (box_workcell.handling_terms and
+# ``place``): 5 per metre of the pads' distance to the box faces (``reach`` is 0.1 × −d), 1 for
+# the grip, 5 for the full 15 cm lift, 10 per metre of the box's distance to the goal; the
+# outcome terms (±10) stand beside them.
+BOX_PROGRESS_WEIGHTS = {"reach": 50.0, "grasp": 10.0, "lift": 10.0, "place": 10.0}
+
+
+def box_progress(env: gym.Env, terms: dict[str, float], last: dict[str, float] | None) -> float:
+    """BoxPickPlace: pays the *change* of the task's handling and place terms instead of their
+    value, Φ(s′) − Φ(s) with Φ = Σ w·term (:data:`BOX_PROGRESS_WEIGHTS`; potential-based
+    shaping, Ng, Harada & Russell 1999, undiscounted).
+
+    The task's own terms pay the distances every step (−0.35 a step at the start), so living
+    costs and the quickest failure pays best: an hour of PPO learned to tip the box within 7
+    steps (return −14 against −652 for trying; ``docs/results/rl/README.md``). With this term
+    the per-step values cancel: holding still earns 0, a failure costs its 10, and reaching,
+    gripping, lifting and carrying earn what they gain (given back if undone)."""
+
+    def phi(t: dict[str, float]) -> float:
+        return sum(w * t[n] for n, w in BOX_PROGRESS_WEIGHTS.items())
+
+    gained = 0.0 if last is None else phi(terms) - phi(last)
+    return gained - sum(terms[n] for n in BOX_PROGRESS_WEIGHTS)
+
+
 # Per task (the registered id without namespace and version), the shaping terms added.
-SHAPING: dict[str, dict[str, Callable[[gym.Env], float]]] = {
+SHAPING: dict[str, dict[str, Callable[..., float]]] = {
+    "BoxPickPlace": {"progress": box_progress},
     "WhiteboardWipe": {"eraser_approach": eraser_approach},
     "WhiteboardClean": {"eraser_approach": eraser_approach},
 }
@@ -92,14 +120,21 @@ SHAPING: dict[str, dict[str, Callable[[gym.Env], float]]] = {
 class ShapingTerms(gym.Wrapper):
     """Adds named reward terms: each is put in ``info["reward_terms"]`` and the reward."""
 
-    def __init__(self, env: gym.Env, terms: dict[str, Callable[[gym.Env], float]]) -> None:
+    def __init__(self, env: gym.Env, terms: dict[str, Callable[..., float]]) -> None:
         super().__init__(env)
         self.terms = dict(terms)
+        self._last: dict[str, float] | None = None  # the task's own terms, previous step
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        self._last = None
+        return self.env.reset(**kwargs)
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        extra = {name: term(self.env) for name, term in self.terms.items()}
-        info["reward_terms"] = {**info.get("reward_terms", {}), **extra}
+        own = dict(info.get("reward_terms", {}))
+        extra = {name: term(self.env, own, self._last) for name, term in self.terms.items()}
+        self._last = own
+        info["reward_terms"] = {**own, **extra}
         return obs, float(reward) + sum(extra.values()), terminated, truncated, info
 
 

@@ -14,6 +14,14 @@ Two targets (:data:`TARGETS`):
   :class:`~bimanual_gym.wrappers.RobotPolicy`;
 * ``operator``: the operator channels, ``action``: a learned operator, run as the env's action.
 
+For a robot policy the operator's reaction at an episode's start is dropped
+(:func:`idle_start_rows`): until the operator first commands — 003's subjects press the deadman
+0.74 s in (37 frames, the references held) — every frame pairs the start observation with
+"hold", and a robot policy that learns to hold there sees the start observation again: ACT
+trained with those frames held the start posture in all 100 test episodes of WhiteboardWipe
+(``docs/results/bc/README.md``). A robot policy has no reaction time to imitate. A learned
+operator keeps them (the pause is the operator's).
+
 Columns that are constant over the demonstrations (the off-diagonal K of the dual-arm
 mapping, ...) are not learned: they are filled in with their value. ``fixed_stiffness`` also
 takes the stiffness out of what is learned: K is the demonstrations' mean, a policy at fixed
@@ -171,6 +179,22 @@ class LabelSpace:
         )
 
 
+def idle_start_rows(label: np.ndarray, episode: np.ndarray) -> np.ndarray:
+    """Which rows (episodes contiguous, in time order) come before the operator's first
+    command: the leading frames whose label equals the next frame's, but for the last of
+    them — its label is still "hold", its successor's the first command, so the policy still
+    sees one hold at the start. An episode whose label never changes is kept whole; one that
+    changes from its second frame on (BoxPickPlace's: the armbands' tremor moves the references
+    from the first step) loses nothing."""
+    idle = np.zeros(len(label), dtype=bool)
+    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
+    for start, end in zip(starts, np.r_[starts[1:], len(label)], strict=True):
+        changed = np.flatnonzero(np.any(label[start + 1 : end] != label[start : end - 1], axis=1))
+        if len(changed):
+            idle[start : start + changed[0]] = True
+    return idle
+
+
 def mean_std(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-column mean and std (floored at :data:`STD_FLOOR`), float64."""
     x = np.asarray(x, dtype=np.float64)
@@ -183,9 +207,13 @@ def load_demonstrations(
     successful_only: bool = True,
     max_episodes: int | None = None,
     batch_size: int = 2048,
+    drop_idle_start: bool | None = None,
 ) -> Demonstrations:
     """The frames of a dataset's episodes (the successful ones unless told otherwise; the first
-    ``max_episodes`` of them), through ``LeRobotDataset`` and a ``DataLoader``."""
+    ``max_episodes`` of them), through ``LeRobotDataset`` and a ``DataLoader``.
+
+    ``drop_idle_start`` (default: for the autonomy target) leaves out each episode's frames
+    before the operator first commands (:func:`idle_start_rows`, module docstring)."""
     from bimanual_gym.demos import lerobot_export
 
     if target not in TARGETS:
@@ -215,6 +243,11 @@ def load_demonstrations(
     obs, label, episode = (np.concatenate(a) for a in (obs, label, episode))
     order = np.lexsort((np.arange(len(episode)), episode))  # episodes contiguous, in time order
     obs, label, episode = obs[order], label[order], episode[order]
+    if drop_idle_start is None:
+        drop_idle_start = target == "autonomy"
+    if drop_idle_start:
+        keep = ~idle_start_rows(label, episode)
+        obs, label, episode = obs[keep], label[keep], episode[keep]
     starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
     ends = np.r_[starts[1:], len(episode)]
     run = np.repeat(np.arange(len(starts)), ends - starts)

@@ -51,6 +51,7 @@ class TrainConfig:
     test_episodes: int = 100
     max_demos: int | None = None
     successful_only: bool = True
+    keep_idle_start: bool = False  # autonomy: keep the frames before the first command (data.py)
     step_factor: float = 2.0
     seed: int = 0
     threads: int = 1  # torch threads (the machine is shared)
@@ -158,7 +159,13 @@ def train(
     model_config = model_config or POLICY_CONFIGS[config.policy]()
     if not isinstance(model_config, POLICY_CONFIGS[config.policy]):
         raise TypeError(f"{config.policy} takes a {POLICY_CONFIGS[config.policy].__name__}")
-    demos = load_demonstrations(dataset, config.target, config.successful_only, config.max_demos)
+    demos = load_demonstrations(
+        dataset,
+        config.target,
+        config.successful_only,
+        config.max_demos,
+        drop_idle_start=False if config.keep_idle_start else None,
+    )
     labels = LabelSpace.of(demos, config.fixed_stiffness)
     learner = LEARNERS[config.policy](demos, labels, model_config, config.seed)
     rng = np.random.default_rng(config.seed)
