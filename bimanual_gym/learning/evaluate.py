@@ -13,7 +13,9 @@ stalls costs the evaluation no more than that).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+import sys
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -58,11 +60,42 @@ def rollouts(
     desc: str = "evaluate",
 ) -> list[Outcome]:
     """One episode per seed (module docstring)."""
-    from bimanual_gym.demos.recording import make_from_spec_dict
-
     if target not in ("autonomy", "operator"):
         raise ValueError(f"unknown target {target!r}; targets: autonomy, operator")
     seeds = list(seeds)
+    with _one_torch_thread():
+        return _rollouts(policy, env_spec, target, seeds, max_steps, progress, desc)
+
+
+@contextmanager
+def _one_torch_thread() -> Iterator[None]:
+    """Torch on one thread while a policy acts on one observation at a time: its intra-op
+    threads gain nothing on tensors this small and, beside other busy processes, spin: on this
+    2-core machine, beside a training run, ACT's forward pass took 0.66 s on two threads, and a
+    500-step WhiteboardWipe rollout 5.3 s on one (about 40 s on two)."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        yield
+        return
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _rollouts(
+    policy: Any,
+    env_spec: dict[str, Any],
+    target: str,
+    seeds: list[int],
+    max_steps: int,
+    progress: bool,
+    desc: str,
+) -> list[Outcome]:
+    from bimanual_gym.demos.recording import make_from_spec_dict
+
     env = make_from_spec_dict(env_spec)
     if target == "autonomy":
         env = RobotPolicy(env, policy)
