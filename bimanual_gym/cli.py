@@ -389,7 +389,10 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     model = {
         "mlp": lambda: policies.MlpConfig(history=args.history, hidden=args.hidden),
-        "act": lambda: policies.ActConfig(chunk_size=args.chunk_size),
+        "act": lambda: policies.ActConfig(
+            chunk_size=args.chunk_size,
+            n_action_steps=min(args.chunk_size, args.n_action_steps),
+        ),
     }[args.policy]()
     if args.lr is not None:
         model = dataclasses.replace(model, lr=args.lr)
@@ -529,6 +532,12 @@ def _add_learning_commands(sub) -> None:
     p.add_argument("--history", type=int, default=1, help="mlp: observations it sees")
     p.add_argument("--hidden", type=int, default=256, help="mlp: hidden width")
     p.add_argument("--chunk-size", type=int, default=20, help="act: action chunk length")
+    p.add_argument(
+        "--n-action-steps",
+        type=int,
+        default=10,
+        help="act: steps of each chunk executed before it replans (at most --chunk-size)",
+    )
     p.add_argument("--seed", type=int, default=0, help="training and validation seed")
     p.set_defaults(func=cmd_train)
 
