@@ -54,10 +54,12 @@ def rl_rows(root: Path) -> list[tuple[str, str]]:
         task, f, c = task_name(r["config"]["env_id"]), r["final"], r["config"]
         horizons[task] = c["episode_s"]
         k = round(f["success_rate"] * f["episodes"])
+        shaping = "".join(f", shaping: {name}" for name in r.get("shaping", []))
         rows.append(
             (
                 task,
-                f"| {task} | RL: {c['algo'].upper()} (task-space action) | its own rollouts | "
+                f"| {task} | RL: {c['algo'].upper()} (task-space action{shaping}) | "
+                "its own rollouts | "
                 f"{r['steps']:,} env steps, {r['train_wall_s'] / 60:.0f} min | "
                 f"seeds {EVAL_SEED0}+, {c['episode_s']:g} s | "
                 f"{_rate(k, f['episodes'], f['success_ci95'])} | "

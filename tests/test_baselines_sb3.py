@@ -36,6 +36,8 @@ def test_tiny_training_run_writes_everything(tmp_path, env_id, algo, vec_env):
     run = tmp_path / "run"
     result = sb3.train(config, run, progress=False)
     assert result["steps"] >= 128
+    # the shaping the run had: BoxPickPlace's progress, the wipe's approach term
+    assert result["shaping"] == ["progress" if "Box" in env_id else "eraser_approach"]
     final = result["final"]
     assert final["episodes"] == 2 and 0.0 <= final["success_rate"] <= 1.0
     lo, hi = final["success_ci95"]

@@ -23,7 +23,7 @@ TensorBoard event files when tensorboard is installed), ``eval.csv`` (success ra
 of ``eval_episodes`` seeded episodes every ``eval_every_steps``), ``curves.png``, ``model.zip``,
 ``vecnormalize.pkl``, ``result.json`` (the final evaluation: success rate with its 95 % Wilson
 interval over seeded episodes, mean return, the task's mean metrics, steps, wall time, the
-command's config).
+command's config, the shaping terms it had).
 """
 
 from __future__ import annotations
@@ -318,6 +318,7 @@ def train(config: RLConfig, out: Path, progress: bool = True) -> dict[str, Any]:
     _write_csv(out / "eval.csv", eval_rows)
     result = {
         "config": asdict(config),
+        "shaping": sorted(SHAPING.get(task_name(config.env_id), {})),
         "steps": steps,
         "train_wall_s": wall,
         "steps_per_s": steps / wall,
