@@ -428,6 +428,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         args.episodes,
         args.seed,
         runner.config_from_args(args, "evaluate", partial=partial),
+        task_options=_task_options(args.task_option),
     )
     table = evaluate.results_table(rows, train.table_metrics(rows[0]))
     print(table)
@@ -439,6 +440,21 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         (args.out / "results.md").write_text(table + "\n")
         (args.out / "results.json").write_text(json.dumps(rows, indent=1))
     return 0
+
+
+def _task_options(pairs: list[str]) -> dict[str, object]:
+    """``--task-option KEY=VALUE`` pairs; a value is read as JSON (numbers, true, lists), else
+    kept as text."""
+    out: dict[str, object] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise CliError(f"--task-option takes KEY=VALUE, got {pair!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -552,6 +568,14 @@ def _add_learning_commands(sub) -> None:
     p.add_argument("--episodes", type=int, default=100, help="seeded test episodes per policy")
     p.add_argument("--seed", type=int, default=200_000, help="first seed")
     p.add_argument("--out", type=Path, default=None, help="write results.md/json here")
+    p.add_argument(
+        "--task-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="replace a field of the task's config for these episodes, e.g. "
+        "start_jitter_rad=0.03 (WhiteboardWipe: varied starts for a policy at the hook)",
+    )
     runner_arguments(p)
     p.set_defaults(func=cmd_evaluate)
 

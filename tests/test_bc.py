@@ -104,6 +104,17 @@ def test_idle_start_rows_drop_the_operators_reaction_only():
     assert not idle_start_rows(label[:1], episode[:1]).any()
 
 
+def test_task_options_replace_the_task_config_for_evaluation(dataset):
+    from bimanual_gym.learning.evaluate import make_env
+
+    spec = lerobot_export.export_metadata(dataset)["session"]["env"]
+    plain = make_env(spec).unwrapped.task.config
+    env = make_env(spec, {"time_limit_s": 3.0})
+    assert env.unwrapped.task.config.time_limit_s == 3.0 != plain.time_limit_s
+    with pytest.raises(ValueError, match="no field nope"):
+        make_env(spec, {"nope": 1})
+
+
 def test_label_space_constant_and_fixed_stiffness(dataset):
     demos = load_demonstrations(dataset, "autonomy", successful_only=False)
     labels = LabelSpace.of(demos)

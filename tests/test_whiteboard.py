@@ -74,6 +74,30 @@ def test_start_poses_are_003s():
     assert np.linalg.norm(gap) == pytest.approx(wb.ERASER_STANDOFF_M, abs=1e-5)
 
 
+def test_start_jitter_varies_the_eraser_arms_start_by_seed_only_when_asked():
+    """003's start is fixed (every seed the same state); ``start_jitter_rad`` offsets the
+    right arm's start joints uniformly, reproducibly per seed, the board still on the plate."""
+    fixed = gym.make(WIPE)
+    fixed.reset(seed=0)
+    nominal = arm_q(fixed, "right")
+    fixed.reset(seed=1)
+    assert np.array_equal(arm_q(fixed, "right"), nominal)
+    config = wb.WhiteboardConfig(subtasks=("wipe",), start_jitter_rad=0.03)
+    env = gym.make(WIPE, task=config)
+    starts = []
+    for seed in (0, 1, 0):
+        obs, _ = env.reset(seed=seed)
+        starts.append(arm_q(env, "right"))
+        assert named(env, obs, "board/position_error")[0] < 1e-5
+        assert arm_q(env, "left") == pytest.approx(arm_q(fixed, "left"))
+    assert np.array_equal(starts[0], starts[2]) and not np.allclose(starts[0], starts[1])
+    for q in starts:
+        offset = np.abs(q - nominal)
+        assert offset.max() <= 0.03 and offset.max() > 0.005
+    with pytest.raises(ValueError, match="start_jitter_rad"):
+        wb.WhiteboardConfig(start_jitter_rad=-0.1)
+
+
 def test_ink_pattern_is_on_the_board():
     xy, mask = wb.ink_pattern()
     assert len(xy) == mask.sum() > 50

@@ -123,6 +123,11 @@ class WhiteboardConfig:
     pose_tolerance_m: float = 0.03
     pose_tolerance_rad: float = 0.1
     wiped_success_pct: float = 95.0
+    # Uniform offsets [rad] of the right (eraser) arm's start joints, drawn from the episode's
+    # seed. 0: 003's fixed start — every seed then starts the same state, and only the
+    # operator's variability tells episodes apart; a policy at the autonomy hook, with the
+    # operator resting, is evaluated over varied starts with it (e.g. 0.03, ~1.7°).
+    start_jitter_rad: float = 0.0
     metrics: sm.SurfaceMetricsConfig = field(default_factory=sm.SurfaceMetricsConfig)
 
     def __post_init__(self) -> None:
@@ -138,6 +143,10 @@ class WhiteboardConfig:
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
         if not 0.0 < self.wiped_success_pct <= 100.0:
             raise ValueError(f"wiped_success_pct must be in (0, 100], got {self.wiped_success_pct}")
+        if not (math.isfinite(self.start_jitter_rad) and self.start_jitter_rad >= 0.0):
+            raise ValueError(
+                f"start_jitter_rad must be finite and >= 0, got {self.start_jitter_rad}"
+            )
 
 
 @dataclass
@@ -223,6 +232,7 @@ class Whiteboard:
         self._wrench = ToolWrench(model)
         self._ink = Ink(model, self.pattern_xy)
         self._left_hand = model.body("left/hand").id
+        self._right_qpos = model.jnt_qposadr[[model.joint(f"right/{j}").id for j in BAXTER.joints]]
         self._eraser_site = model.site("right/ee").id
         # right/ee is aligned with its body (TeleopEnv checks it): the body's quaternion is the
         # eraser frame's.
@@ -243,6 +253,9 @@ class Whiteboard:
             )
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
+        jitter = self.config.start_jitter_rad
+        if jitter > 0.0:  # no draw at 0: the fixed start's episodes replay as recorded
+            data.qpos[self._right_qpos] += rng.uniform(-jitter, jitter, len(self._right_qpos))
         # The board on the plate: its pose from the left hand's (forward kinematics first).
         mujoco.mj_kinematics(model, data)
         R = data.xmat[self._left_hand].reshape(3, 3)

@@ -12,9 +12,10 @@ stalls costs the evaluation no more than that).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
@@ -58,13 +59,37 @@ def rollouts(
     max_steps: int,
     progress: bool = False,
     desc: str = "evaluate",
+    task_options: Mapping[str, Any] | None = None,
 ) -> list[Outcome]:
-    """One episode per seed (module docstring)."""
+    """One episode per seed (module docstring). ``task_options``: fields of the task's config
+    replaced for these episodes (:func:`make_env`)."""
     if target not in ("autonomy", "operator"):
         raise ValueError(f"unknown target {target!r}; targets: autonomy, operator")
     seeds = list(seeds)
     with _one_torch_thread():
-        return _rollouts(policy, env_spec, target, seeds, max_steps, progress, desc)
+        env = make_env(env_spec, task_options)
+        return _rollouts(policy, env, target, seeds, max_steps, progress, desc)
+
+
+def make_env(env_spec: dict[str, Any], task_options: Mapping[str, Any] | None = None) -> Any:
+    """The demonstrations' env (its recorded spec and wrappers), with ``task_options`` replacing
+    fields of its task's config (every task's factory takes ``task=``, its config), e.g.
+    ``{"start_jitter_rad": 0.03}`` to evaluate a WhiteboardWipe policy over varied starts."""
+    from bimanual_gym.demos.recording import make_from_spec_dict
+
+    env = make_from_spec_dict(env_spec)
+    if not task_options:
+        return env
+    config = env.unwrapped.task.config
+    env.close()
+    fields = {f.name for f in dataclasses.fields(config)}
+    unknown = sorted(set(task_options) - fields)
+    if unknown:
+        raise ValueError(
+            f"{type(config).__name__} has no field {', '.join(unknown)}; fields: "
+            f"{', '.join(sorted(fields))}"
+        )
+    return make_from_spec_dict(env_spec, task=dataclasses.replace(config, **task_options))
 
 
 @contextmanager
@@ -86,17 +111,8 @@ def _one_torch_thread() -> Iterator[None]:
 
 
 def _rollouts(
-    policy: Any,
-    env_spec: dict[str, Any],
-    target: str,
-    seeds: list[int],
-    max_steps: int,
-    progress: bool,
-    desc: str,
+    policy: Any, env: Any, target: str, seeds: list[int], max_steps: int, progress: bool, desc: str
 ) -> list[Outcome]:
-    from bimanual_gym.demos.recording import make_from_spec_dict
-
-    env = make_from_spec_dict(env_spec)
     if target == "autonomy":
         env = RobotPolicy(env, policy)
     rest = env.unwrapped.home_action()
@@ -134,7 +150,12 @@ def _rollouts(
     return out
 
 
-def rollout_job(checkpoint: str, seed: int, step_factor: float = 2.0) -> Outcome:
+def rollout_job(
+    checkpoint: str,
+    seed: int,
+    step_factor: float = 2.0,
+    task_options: Mapping[str, Any] | None = None,
+) -> Outcome:
     """One runner job (:mod:`bimanual_gym.runner`): a saved policy's episode on ``seed``,
     loaded where the job runs (a worker keeps torch imported between jobs)."""
     from bimanual_gym.learning.policies import load_policy
@@ -143,7 +164,12 @@ def rollout_job(checkpoint: str, seed: int, step_factor: float = 2.0) -> Outcome
     policy = load_policy(checkpoint)
     meta = policy.meta
     (outcome,) = rollouts(
-        policy, meta["env"], meta["target"], [seed], _max_steps(policy, step_factor)
+        policy,
+        meta["env"],
+        meta["target"],
+        [seed],
+        _max_steps(policy, step_factor),
+        task_options=task_options,
     )
     return outcome
 
@@ -154,12 +180,14 @@ def evaluate_checkpoints(
     seed: int,
     config: Any = None,
     step_factor: float = 2.0,
+    task_options: Mapping[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Every checkpoint on seeds ``seed .. seed + episodes - 1``, one runner job per episode
     (in process, on local cores or a Ray cluster: ``config``, a
     :class:`~bimanual_gym.runner.RunnerConfig`); one results row per checkpoint
     (``train.checkpoint_row``). An episode that raised is left out of its row's statistics and
-    listed in its ``errors`` with its seed."""
+    listed in its ``errors`` with its seed. ``task_options``: as :func:`rollouts`', recorded in
+    each row."""
     from pathlib import Path
 
     from bimanual_gym import runner
@@ -170,7 +198,12 @@ def evaluate_checkpoints(
     jobs = [
         runner.Job(
             rollout_job,
-            {"checkpoint": str(c), "seed": s, "step_factor": step_factor},
+            {
+                "checkpoint": str(c),
+                "seed": s,
+                "step_factor": step_factor,
+                "task_options": dict(task_options or {}),
+            },
             seed=s,
             label=Path(c).name,
         )
@@ -185,6 +218,7 @@ def evaluate_checkpoints(
             checkpoint, load_policy(checkpoint).meta, [r.value for r in mine if r.ok]
         )
         row["errors"] = [{"seed": r.seed, "error": r.error} for r in mine if not r.ok]
+        row["task_options"] = dict(task_options or {})
         rows.append(row)
     return rows
 
