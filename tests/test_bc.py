@@ -159,6 +159,11 @@ def test_train_checkpoint_evaluate_end_to_end(dataset, tmp_path, capsys):
     assert (out / "learning_curve.png").stat().st_size > 0
     with open(out / "curve.csv") as f:
         assert len(list(csv.DictReader(f))) == 2
+    # best: the most validation successes, then the highest return, then the later
+    scores = [(r["val_successes"], r["val_return"]) for r in results["curve"]]
+    chosen = max(range(len(scores)), key=lambda i: (scores[i], i))
+    best_step = results["curve"][chosen]["step"]
+    assert results["best_checkpoint"] == f"step_{best_step:06d}"
     test = results["test"]
     assert test["episodes"] == 2 and [o["seed"] for o in test["outcomes"]] == [200_000, 200_001]
     assert all(o["steps"] == 20 for o in test["outcomes"])  # 0.5 x the longest demo
@@ -167,7 +172,7 @@ def test_train_checkpoint_evaluate_end_to_end(dataset, tmp_path, capsys):
     from bimanual_gym.learning.evaluate import FORCE_METRICS, tabulate_runs
 
     table = tabulate_runs([out], FORCE_METRICS)
-    assert "| mlp (run) | autonomy | 2 | 6 steps" in table and "right/normal_force_var" in table
+    assert f"| mlp (run) | autonomy | 2 | {best_step} steps" in table and "right/normal_force_var" in table
 
     policy = load_policy(out / "best")
     policy.reset()

@@ -3,16 +3,18 @@ rollouts, a final evaluation, the results table and the learning curve — one c
 
 Every ``eval_every`` optimisation steps the current policy is saved
 (``checkpoints/step_NNNNNN``) and rolled out on ``val_episodes`` validation seeds; the
-checkpoint with the highest validation success (the later one on a tie: it has trained
-longer) is ``best`` — by rollouts, not by validation loss, which robomimic (Mandlekar et al.
+checkpoint with the highest validation success (then the highest mean return of those
+episodes, the task's own progress: a long task's checkpoints may all fail, as WhiteboardWipe's
+did while one wiped 86 % and the others nothing; then the later one: it has trained longer) is
+``best`` — by rollouts, not by validation loss, which robomimic (Mandlekar et al.
 2021) found a poor predictor of a BC policy's success. ``best`` is then evaluated on
 ``test_episodes`` test seeds, disjoint from the validation seeds and from the demonstrations'
 (collected from seed 0 up). Training stops at ``steps`` or after ``minutes`` of training
 (rollouts not counted), whichever comes first; the last checkpoint is always evaluated.
 
 Written into ``out``: ``checkpoints/``, ``best/`` (a copy), ``curve.csv`` (step, minutes, loss,
-validation successes), ``learning_curve.png`` (``[viz]`` extra), ``results.json`` and
-``results.md``.
+validation successes and mean return), ``learning_curve.png`` (``[viz]`` extra),
+``results.json`` and ``results.md``.
 """
 
 from __future__ import annotations
@@ -198,7 +200,7 @@ def train(
         meta = json.loads(meta_path.read_text())
         meta["train"] = {**asdict(config), "step": step, "minutes": trained_s / 60}
         meta_path.write_text(json.dumps(meta, indent=1))
-        successes = 0
+        successes, val_return = 0, float("nan")
         if config.val_episodes:
             policy = load_policy(checkpoint)
             outcomes = rollouts(
@@ -211,6 +213,7 @@ def train(
                 desc=f"validate step {step}",
             )
             successes = sum(o.success for o in outcomes)
+            val_return = float(np.mean([o.reward for o in outcomes]))
         curve.append(
             {
                 "step": step,
@@ -218,11 +221,13 @@ def train(
                 "loss": float(np.mean(losses)),
                 "val_successes": successes,
                 "val_episodes": config.val_episodes,
+                "val_return": val_return,
             }
         )
         losses = []
-        if best is None or successes >= best[1]:
-            best = (checkpoint, successes)
+        score = (successes, -np.inf if np.isnan(val_return) else val_return)
+        if best is None or score >= best[1]:
+            best = (checkpoint, score)
         if bar is not None:
             bar.write(
                 f"step {step}: loss {curve[-1]['loss']:.4f}, validation "
