@@ -172,7 +172,10 @@ def test_train_checkpoint_evaluate_end_to_end(dataset, tmp_path, capsys):
     from bimanual_gym.learning.evaluate import FORCE_METRICS, tabulate_runs
 
     table = tabulate_runs([out], FORCE_METRICS)
-    assert f"| mlp (run) | autonomy | 2 | {best_step} steps" in table and "right/normal_force_var" in table
+    assert (
+        f"| mlp (run) | autonomy | 2 | {best_step} steps" in table
+        and "right/normal_force_var" in table
+    )
 
     policy = load_policy(out / "best")
     policy.reset()
