@@ -139,6 +139,10 @@ def _plot_curve(rows: list[dict[str, Any]], path: Path, title: str) -> Path | No
         ax_val.fill_between(x, ci[:, 0], ci[:, 1], alpha=0.25, label="Wilson 95 %")
         ax_val.plot(x, rate, "o-", label="validation rollouts")
         ax_val.legend(loc="lower right")
+        returns = [r.get("val_return", float("nan")) for r in evaluated]
+        ax_return = ax_val.twinx()  # the tie-breaker of the choice: the task's own progress
+        ax_return.plot(x, returns, "s--", color="tab:gray")
+        ax_return.set_ylabel("mean return (dashed)")
     ax_val.set(xlabel="optimisation step", ylabel="success rate", ylim=(-0.02, 1.02))
     fig.suptitle(title)
     fig.tight_layout()
