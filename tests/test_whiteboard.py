@@ -12,7 +12,7 @@ import bimanual_gym  # noqa: F401  (registers the envs)
 from bimanual_gym.control.kinematic import LEFT_TASK_GAINS, RIGHT_JOINT_GAINS, JointReference
 from bimanual_gym.envs import surface_metrics as sm
 from bimanual_gym.envs import whiteboard as wb
-from bimanual_gym.geometry import mat_to_quat, quat_wxyz_to_rpy
+from bimanual_gym.geometry import mat_to_quat, quat_to_mat, quat_wxyz_to_rpy
 from bimanual_gym.interface.haptic.channels import OMNI_CENTRE_RAD
 from bimanual_gym.policies.haptic_operator import HapticOperator, HapticOperatorParams
 from bimanual_gym.robots.baxter import BAXTER_VELOCITY_LIMITS_RAD_S
@@ -156,6 +156,26 @@ def test_pressing_gives_compression_and_a_still_press_wipes_nothing():
     # Within 003's bounds but not sliding: the felt lifts no ink (envs/whiteboard_cell/ink.py).
     assert named(env, obs, "ink/wiped")[0] == 0.0
     assert info["metrics"]["wiped_surface_pct"] == pytest.approx(named(env, obs, "ink/wiped")[0])
+
+
+def test_nearest_ink_points_from_the_eraser_to_the_ink_still_showing():
+    env = gym.make(WIPE)
+    obs, _ = env.reset(seed=0)
+    task = env.unwrapped.task
+    r = task.read(env.unwrapped.data)
+    R = quat_to_mat(r.board_quat)
+    eraser_xy = ((r.eraser_pos - r.board_pos) @ R)[:2]
+    offsets = task.pattern_xy - eraser_xy
+    d = np.linalg.norm(offsets, axis=1)
+    np.testing.assert_allclose(named(env, obs, "ink/nearest"), offsets[np.argmin(d)], atol=1e-12)
+    # Every cell wiped but the farthest: the channel points there; none left: (0, 0).
+    layout = task.observation_layout.slice("ink/nearest")
+    task._ink.wiped[:] = True
+    task._ink.wiped[np.argmax(d)] = False
+    np.testing.assert_allclose(task.observe(env.unwrapped.data)[layout], offsets[np.argmax(d)])
+    assert np.linalg.norm(offsets[np.argmax(d)]) > 0.1
+    task._ink.wiped[:] = True
+    np.testing.assert_array_equal(task.observe(env.unwrapped.data)[layout], [0.0, 0.0])
 
 
 def test_board_detaches_above_the_magnet_limit_and_falls():

@@ -32,7 +32,10 @@ Our readings, where 003 is silent (each is a config field):
 * **Ink**: a wave 4 cm thick across the board, 1 cm cells, worn off by the felt in contact
   (pressure over the touching area, sliding distance;
   :mod:`~bimanual_gym.envs.whiteboard_cell.ink`). 003's wiped surface was graded by eye; ours
-  counts cells.
+  counts cells. Observed: the share wiped (``ink/wiped``) and where the nearest ink still
+  showing is from the eraser (``ink/nearest``, board frame) — what 003's GUI picture of the
+  board shows its operator; without it a learned policy cannot tell where to go once its
+  sweeps are done.
 * **Force** (003 eq. 24-27): the right flange F/T after gravity compensation, the force the
   environment applies to the tool in the sensor frame: compression is F_z < 0, as in 003
   (:mod:`~bimanual_gym.envs.whiteboard_cell.tool_wrench`).
@@ -58,7 +61,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from bimanual_gym.channels import ChannelLayout, quat, scalar, vec3
+from bimanual_gym.channels import ChannelGroup, ChannelLayout, quat, scalar, vec3
 from bimanual_gym.control.kinematic import KinematicConfig, KinematicPid, add_joint_servos
 from bimanual_gym.envs import surface_metrics as sm
 from bimanual_gym.envs.contact_sensors import contact_sensor_adr
@@ -79,7 +82,7 @@ from bimanual_gym.envs.whiteboard_cell.scene import (
     right_start,
 )
 from bimanual_gym.envs.whiteboard_cell.tool_wrench import ToolWrench
-from bimanual_gym.geometry import mat_to_quat, quat_dot_angle
+from bimanual_gym.geometry import mat_to_quat, quat_dot_angle, quat_to_mat
 from bimanual_gym.robots.baxter import BAXTER, BaxterRobots
 
 __all__ = [
@@ -210,6 +213,16 @@ class Whiteboard:
                 scalar("eraser/contact", 0.0, 1.0, unit="1 touching the board"),
                 scalar("eraser/alignment", -1.0, 1.0, unit="a = B_w.B_e, 003 eq. 28"),
                 scalar("ink/wiped", 0.0, 100.0, unit="% of the pattern"),
+                # What the GUI's picture of the board shows a person (and the scripted subject
+                # scrubs): where the ink still showing is. A scalar share alone cannot tell a
+                # policy where to go once the sweeps are done.
+                ChannelGroup(
+                    "ink/nearest",
+                    ("x", "y"),
+                    -np.inf,
+                    np.inf,
+                    unit="m, board frame: eraser centre to the nearest cell still inked, 0 if none",
+                ),
             ]
         )
         self._metrics = {t: sm.SurfaceMetrics(c.metrics, pattern=None) for t in c.subtasks}
@@ -315,8 +328,20 @@ class Whiteboard:
                 [float(r.contact)],
                 [r.alignment],
                 [self.wiped_pct()],
+                self.nearest_ink(r),
             )
         )
+
+    def nearest_ink(self, r: ToolReading) -> np.ndarray:
+        """Board-frame offset [m] (x, y) from the eraser's centre, projected on the board, to the
+        nearest cell not wiped yet; (0, 0) when every cell is wiped."""
+        left = self.ink_left()
+        if not len(left):
+            return np.zeros(2)
+        board_R = quat_to_mat(r.board_quat)
+        eraser_xy = ((r.eraser_pos - r.board_pos) @ board_R)[:2]
+        offsets = left - eraser_xy
+        return offsets[np.argmin(np.einsum("ij,ij->i", offsets, offsets))]
 
     def ink_left(self) -> np.ndarray:
         """Board-frame centres [m] of the pattern's cells not wiped yet, (n, 2)."""
