@@ -97,6 +97,8 @@ def bc_row(task: str, run: Path) -> str:
     if not t["episodes"]:
         raise SystemExit(f"{run}: no test episodes")
     seeds = f"seeds {t['seeds'][0]}-{t['seeds'][-1]}, {step_factor:g} x longest demo"
+    options = t.get("task_options") or {}  # evaluate --task-option: other episodes than the demos'
+    seeds += "".join(f", {k}={v}" for k, v in sorted(options.items()))
     return (
         f"| {task} | BC: {t['name']} ({t['target']}) | {t['demos']} demos | {t['train']} | "
         f"{seeds} | {_rate(t['successes'], t['episodes'], t['ci95'])} | "

@@ -56,6 +56,7 @@ def test_one_table_of_rl_bc_and_scripted(tmp_path):
                 "ci95": [0.28, 0.47],
                 "seeds": [200000, 200099],
                 "metrics": {"contact_time_s": 4.0, "left/normal_force_var": 99.0},
+                "task_options": {"start_jitter_rad": 0.03},
             },
         },
     )
@@ -79,3 +80,4 @@ def test_one_table_of_rl_bc_and_scripted(tmp_path):
     assert "scripted operator (dual-arm)" in scripted and "20/20 = 100 % [84, 100]" in scripted
     assert "BC: act fixed K (autonomy)" in act and "37/100 = 37 % [28, 47]" in act
     assert "left/normal_force_var 99" in act and "seeds 200000-200099" in act
+    assert "start_jitter_rad=0.03" in act  # the test's episodes, when not the demonstrations'
