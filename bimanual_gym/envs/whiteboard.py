@@ -82,7 +82,7 @@ from bimanual_gym.envs.whiteboard_cell.scene import (
     right_start,
 )
 from bimanual_gym.envs.whiteboard_cell.tool_wrench import ToolWrench
-from bimanual_gym.geometry import mat_to_quat, quat_dot_angle, quat_to_mat
+from bimanual_gym.geometry import mat_to_quat, quat_dot_angle
 from bimanual_gym.robots.baxter import BAXTER, BaxterRobots
 
 __all__ = [
@@ -213,9 +213,7 @@ class Whiteboard:
                 scalar("eraser/contact", 0.0, 1.0, unit="1 touching the board"),
                 scalar("eraser/alignment", -1.0, 1.0, unit="a = B_w.B_e, 003 eq. 28"),
                 scalar("ink/wiped", 0.0, 100.0, unit="% of the pattern"),
-                # What the GUI's picture of the board shows a person (and the scripted subject
-                # scrubs): where the ink still showing is. A scalar share alone cannot tell a
-                # policy where to go once the sweeps are done.
+                # Where the ink left is, as the GUI shows it (module docstring, "Ink").
                 ChannelGroup(
                     "ink/nearest",
                     ("x", "y"),
@@ -328,20 +326,12 @@ class Whiteboard:
                 [float(r.contact)],
                 [r.alignment],
                 [self.wiped_pct()],
-                self.nearest_ink(r),
+                # ink/nearest: from the eraser's centre, projected on the board (board frame)
+                self._ink.nearest_left(
+                    (r.eraser_pos - r.board_pos) @ data.xmat[self._board_body].reshape(3, 3)[:, :2]
+                ),
             )
         )
-
-    def nearest_ink(self, r: ToolReading) -> np.ndarray:
-        """Board-frame offset [m] (x, y) from the eraser's centre, projected on the board, to the
-        nearest cell not wiped yet; (0, 0) when every cell is wiped."""
-        left = self.ink_left()
-        if not len(left):
-            return np.zeros(2)
-        board_R = quat_to_mat(r.board_quat)
-        eraser_xy = ((r.eraser_pos - r.board_pos) @ board_R)[:2]
-        offsets = left - eraser_xy
-        return offsets[np.argmin(np.einsum("ij,ij->i", offsets, offsets))]
 
     def ink_left(self) -> np.ndarray:
         """Board-frame centres [m] of the pattern's cells not wiped yet, (n, 2)."""

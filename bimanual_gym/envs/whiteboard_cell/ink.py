@@ -181,6 +181,15 @@ class Ink:
         """Board-frame centres [m] of the cells not wiped yet, (n, 2)."""
         return self.pattern_xy[~self.wiped]
 
+    def nearest_left(self, xy: np.ndarray) -> np.ndarray:
+        """Offset [m] from the board-frame point ``xy`` to the nearest cell not wiped yet, (2,);
+        (0, 0) when every cell is wiped."""
+        left = self.left()
+        if not len(left):
+            return np.zeros(2)
+        offsets = left - xy
+        return offsets[np.argmin(np.einsum("ij,ij->i", offsets, offsets))]
+
 
 class _Sample:
     """One step's poses (copied: the env passes views into ``mjData``), and the pattern's cells
