@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 
 import pytest
 
@@ -140,6 +141,29 @@ def test_mlp_fits_its_demonstrations(dataset):
         learner.train_step(rng)
     last = np.mean([learner.train_step(rng) for _ in range(5)])
     assert last < 0.4 * first
+
+
+def test_a_policy_reads_its_channels_by_name_when_the_observation_changes(dataset):
+    """A checkpoint outlives the observation layout it was trained on: an env that gained a
+    channel (WhiteboardWipe's ``ink/nearest``) or reorders them still feeds the policy the
+    channels it learned from; one it no longer has is an error, not another channel."""
+    demos = load_demonstrations(dataset, "autonomy", successful_only=False)
+    policy = MlpLearner(demos, LabelSpace.of(demos), MlpConfig(hidden=16), 0).policy()
+    names = tuple(policy.meta["observation_names"])
+    obs = gym.make(ENV_ID, operator=ScriptedOperator(seed=0).myo_config()).reset(seed=0)[0]
+    policy.reset()
+    expected = policy(obs)
+
+    order = np.random.default_rng(1).permutation(len(names))
+    moved = (*(names[i] for i in order), "task/new_channel")
+    policy.bind(moved)
+    policy.reset()
+    assert np.array_equal(policy(np.append(obs[order], 123.0)), expected)
+
+    read = policy.meta["input_columns"][0]
+    gone = tuple(n for n in moved if n != names[read])
+    with pytest.raises(ValueError, match=re.escape(names[read])):
+        policy.bind(gone)
 
 
 def test_train_checkpoint_evaluate_end_to_end(dataset, tmp_path, capsys):

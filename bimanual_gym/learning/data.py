@@ -31,6 +31,7 @@ impedance imitating only the pose (the variable-vs-fixed comparison).
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -89,6 +90,28 @@ class Demonstrations:
         ahead = rows[:, None] + np.arange(chunk)
         last = self.episode_end[rows, None] - 1
         return np.minimum(ahead, last), ahead > last
+
+
+def columns_in(meta: dict, key: str, observation_names: Sequence[str] | None) -> np.ndarray:
+    """``meta[key]`` (columns of the observation a checkpoint was trained on, named in
+    ``meta["observation_names"]``) as columns of an env whose observation is
+    ``observation_names``, matched by name: an env whose observation gained, lost or reordered
+    channels since the dataset was recorded (the code moved on) still feeds a policy the
+    channels it learned from. ``None``: the training layout as it is. A channel the env no
+    longer has is an error naming it: a policy fed another channel in its place acts blind."""
+    trained = meta["observation_names"]
+    cols = [int(i) for i in meta[key]]
+    if observation_names is None:
+        return np.asarray(cols, dtype=int)
+    where = {n: i for i, n in enumerate(observation_names)}
+    missing = [trained[i] for i in cols if trained[i] not in where]
+    if missing:
+        raise ValueError(
+            f"the policy reads {len(missing)} channel(s) this env does not observe: "
+            f"{', '.join(missing[:8])}{' ...' if len(missing) > 8 else ''}; it was trained on "
+            f"{meta.get('dataset', 'another dataset')}"
+        )
+    return np.asarray([where[trained[i]] for i in cols], dtype=int)
 
 
 VELOCITY_CHANNELS = ("/qd/", "/linvel/", "/angvel/")  # joint and body velocities

@@ -113,6 +113,8 @@ def _one_torch_thread() -> Iterator[None]:
 def _rollouts(
     policy: Any, env: Any, target: str, seeds: list[int], max_steps: int, progress: bool, desc: str
 ) -> list[Outcome]:
+    if hasattr(policy, "bind"):  # a saved policy reads the channels it learned by name
+        policy.bind(env.get_wrapper_attr("observation_names"))
     if target == "autonomy":
         env = RobotPolicy(env, policy)
     rest = env.unwrapped.home_action()

@@ -34,7 +34,7 @@ class LeRobotConventions(gym.Wrapper):
     """One of our envs as lerobot's eval loop expects it, for a saved ACT policy's columns."""
 
     def __init__(self, env: gym.Env, meta: dict[str, Any]) -> None:
-        from bimanual_gym.learning.data import LabelSpace
+        from bimanual_gym.learning.data import LabelSpace, columns_in
 
         self.target = meta["target"]
         self._row: np.ndarray | None = None
@@ -42,8 +42,9 @@ class LeRobotConventions(gym.Wrapper):
             env = RobotPolicy(env, lambda obs: self._row)
         super().__init__(env)
         self.labels = LabelSpace.from_dict(meta["labels"])
-        self._state = np.asarray(meta["state_columns"], dtype=int)
-        self._env = np.asarray(meta["env_columns"], dtype=int)
+        names = env.get_wrapper_attr("observation_names")
+        self._state = columns_in(meta, "state_columns", names)
+        self._env = columns_in(meta, "env_columns", names)
         self._rest = env.unwrapped.home_action()
         inner = env.observation_space
 

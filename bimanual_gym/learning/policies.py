@@ -21,6 +21,7 @@ filled in), has ``reset()``, and is saved to / loaded from a folder (:func:`load
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -29,7 +30,13 @@ from typing import Any
 import numpy as np
 
 from bimanual_gym._extras import require
-from bimanual_gym.learning.data import Demonstrations, LabelSpace, input_columns, mean_std
+from bimanual_gym.learning.data import (
+    Demonstrations,
+    LabelSpace,
+    columns_in,
+    input_columns,
+    mean_std,
+)
 
 META_FILE = "bc_policy.json"
 EXTRA = "lerobot"
@@ -183,13 +190,17 @@ class MlpPolicy:
         self.meta, self.model = meta, model
         self.config = MlpConfig(**meta["config"])
         self.labels = LabelSpace.from_dict(meta["labels"])
-        self._inputs = np.asarray(meta["input_columns"], dtype=int)
+        self.bind(None)
         self._mean = np.asarray(meta["observation_mean"])
         self._std = np.asarray(meta["observation_std"])
         self._label_mean = np.asarray(meta["label_mean"])
         self._label_std = np.asarray(meta["label_std"])
         self._window: list[np.ndarray] = []
         self._steps = 0
+
+    def bind(self, observation_names: Sequence[str] | None) -> None:
+        """Read the env's observation ``observation_names`` by name (``data.columns_in``)."""
+        self._inputs = columns_in(self.meta, "input_columns", observation_names)
 
     @classmethod
     def load(cls, directory: Path, meta: dict) -> MlpPolicy:
@@ -373,8 +384,12 @@ class ActPolicy:
         self.meta, self.model = meta, model
         self.preprocessor, self.postprocessor = preprocessor, postprocessor
         self.labels = LabelSpace.from_dict(meta["labels"])
-        self._state = np.asarray(meta["state_columns"], dtype=int)
-        self._env = np.asarray(meta["env_columns"], dtype=int)
+        self.bind(None)
+
+    def bind(self, observation_names: Sequence[str] | None) -> None:
+        """Read the env's observation ``observation_names`` by name (``data.columns_in``)."""
+        self._state = columns_in(self.meta, "state_columns", observation_names)
+        self._env = columns_in(self.meta, "env_columns", observation_names)
 
     @classmethod
     def load(cls, directory: Path, meta: dict) -> ActPolicy:
