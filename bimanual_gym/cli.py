@@ -388,7 +388,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     from bimanual_gym.learning import policies, train
 
     model = {
-        "mlp": lambda: policies.MlpConfig(history=args.history, hidden=args.hidden),
+        "mlp": lambda: policies.MlpConfig(
+            history=args.history, hidden=args.hidden, clock=args.clock
+        ),
         "act": lambda: policies.ActConfig(
             chunk_size=args.chunk_size,
             n_action_steps=min(args.chunk_size, args.n_action_steps),
@@ -408,6 +410,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         max_demos=args.max_demos,
         keep_idle_start=args.keep_idle_start,
         seed=args.seed,
+        task_options=_task_options(args.task_option),
     )
     train.train(args.dataset, args.out, config, model)
     print(f"checkpoints, curve and results in {args.out}")
@@ -547,6 +550,11 @@ def _add_learning_commands(sub) -> None:
     p.add_argument("--lr", type=float, default=None, help="learning rate; none: the model's")
     p.add_argument("--history", type=int, default=1, help="mlp: observations it sees")
     p.add_argument("--hidden", type=int, default=256, help="mlp: hidden width")
+    p.add_argument(
+        "--clock",
+        action="store_true",
+        help="mlp: also sees the time since reset (over the longest demonstration's)",
+    )
     p.add_argument("--chunk-size", type=int, default=20, help="act: action chunk length")
     p.add_argument(
         "--n-action-steps",
@@ -555,6 +563,7 @@ def _add_learning_commands(sub) -> None:
         help="act: steps of each chunk executed before it replans (at most --chunk-size)",
     )
     p.add_argument("--seed", type=int, default=0, help="training and validation seed")
+    _task_option_argument(p, "the validation and test episodes")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser(
@@ -568,16 +577,20 @@ def _add_learning_commands(sub) -> None:
     p.add_argument("--episodes", type=int, default=100, help="seeded test episodes per policy")
     p.add_argument("--seed", type=int, default=200_000, help="first seed")
     p.add_argument("--out", type=Path, default=None, help="write results.md/json here")
-    p.add_argument(
+    _task_option_argument(p, "these episodes")
+    runner_arguments(p)
+    p.set_defaults(func=cmd_evaluate)
+
+
+def _task_option_argument(parser: argparse.ArgumentParser, episodes: str) -> None:
+    parser.add_argument(
         "--task-option",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="replace a field of the task's config for these episodes, e.g. "
+        help=f"replace a field of the task's config for {episodes}, e.g. "
         "start_jitter_rad=0.03 (WhiteboardWipe: varied starts for a policy at the hook)",
     )
-    runner_arguments(p)
-    p.set_defaults(func=cmd_evaluate)
 
 
 def runner_arguments(parser: argparse.ArgumentParser) -> None:

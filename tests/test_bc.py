@@ -116,6 +116,33 @@ def test_task_options_replace_the_task_config_for_evaluation(dataset):
         make_env(spec, {"nope": 1})
 
 
+def test_train_validates_and_tests_with_the_task_options(dataset, tmp_path):
+    """``--task-option`` of ``train`` reaches its validation and test rollouts (a fixed-start
+    dataset validated on varied starts); an unknown field fails before any training."""
+    period = gym.make(ENV_ID).unwrapped.dt
+    config = TrainConfig(
+        steps=2,
+        eval_every=2,
+        val_episodes=1,
+        test_episodes=1,
+        successful_only=False,
+        task_options={"time_limit_s": 3 * period},
+    )
+    results = train(dataset, tmp_path / "run", config, MlpConfig(hidden=8), progress=False)
+    test = results["test"]
+    assert test["task_options"] == {"time_limit_s": 3 * period}
+    assert [o["steps"] for o in test["outcomes"]] == [3]  # the task's limit, not 2 x the demos
+    assert results["config"]["task_options"] == {"time_limit_s": 3 * period}
+    bad = TrainConfig(steps=1, successful_only=False, task_options={"nope": 1})
+    with pytest.raises(ValueError, match="no field nope"):
+        train(dataset, tmp_path / "bad", bad, progress=False)
+
+    args = cli.build_parser().parse_args(
+        ["train", "ds", "--out", "o", "--clock", "--task-option", "start_jitter_rad=0.03"]
+    )
+    assert args.clock and args.task_option == ["start_jitter_rad=0.03"]
+
+
 def test_label_space_constant_and_fixed_stiffness(dataset):
     demos = load_demonstrations(dataset, "autonomy", successful_only=False)
     labels = LabelSpace.of(demos)

@@ -24,7 +24,8 @@ import json
 import shutil
 import sys
 import time
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,7 @@ import numpy as np
 
 from bimanual_gym._extras import progress_bar, require
 from bimanual_gym.learning.data import TARGETS, LabelSpace, load_demonstrations
-from bimanual_gym.learning.evaluate import results_table, rollouts, summarise
+from bimanual_gym.learning.evaluate import make_env, results_table, rollouts, summarise
 from bimanual_gym.learning.policies import LEARNERS, POLICY_CONFIGS, load_policy
 
 VAL_SEED = 100_000  # validation episodes' first seed
@@ -57,6 +58,10 @@ class TrainConfig:
     step_factor: float = 2.0
     seed: int = 0
     threads: int = 1  # torch threads (the machine is shared)
+    # Fields of the task's config replaced in the validation and test rollouts
+    # (evaluate.make_env), e.g. {"start_jitter_rad": 0.03}: a dataset of one fixed start, whose
+    # deterministic policy would replay one episode on every seed, validated on varied starts.
+    task_options: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.policy not in LEARNERS:
@@ -84,9 +89,11 @@ def evaluate_checkpoint(
     seed: int = TEST_SEED,
     step_factor: float = 2.0,
     progress: bool = True,
+    task_options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Roll a saved policy out on seeds ``seed .. seed + episodes - 1``; :func:`summarise`
-    plus what the policy is (name, target, demos, the training it had)."""
+    plus what the policy is (name, target, demos, the training it had). ``task_options``: as
+    :func:`~bimanual_gym.learning.evaluate.rollouts`', recorded in the row."""
     policy = load_policy(checkpoint)
     meta = policy.meta
     outcomes = rollouts(
@@ -97,8 +104,9 @@ def evaluate_checkpoint(
         _max_steps(policy, step_factor),
         progress=progress,
         desc=f"evaluate {Path(checkpoint).name}",
+        task_options=task_options,
     )
-    return checkpoint_row(checkpoint, meta, outcomes)
+    return {**checkpoint_row(checkpoint, meta, outcomes), "task_options": dict(task_options or {})}
 
 
 def checkpoint_row(checkpoint: str | Path, meta: dict[str, Any], outcomes: list) -> dict[str, Any]:
@@ -172,6 +180,8 @@ def train(
         config.max_demos,
         drop_idle_start=False if config.keep_idle_start else None,
     )
+    if config.task_options:  # an unknown field fails now, not after the first interval
+        make_env(demos.env_spec, config.task_options).close()
     labels = LabelSpace.of(demos, config.fixed_stiffness)
     learner = LEARNERS[config.policy](demos, labels, model_config, config.seed)
     rng = np.random.default_rng(config.seed)
@@ -215,6 +225,7 @@ def train(
                 _max_steps(policy, config.step_factor),
                 progress=progress,
                 desc=f"validate step {step}",
+                task_options=config.task_options,
             )
             successes = sum(o.success for o in outcomes)
             val_return = float(np.mean([o.reward for o in outcomes]))
@@ -258,7 +269,12 @@ def train(
     }
     if config.test_episodes:
         row = evaluate_checkpoint(
-            best_dir, config.test_episodes, TEST_SEED, config.step_factor, progress
+            best_dir,
+            config.test_episodes,
+            TEST_SEED,
+            config.step_factor,
+            progress,
+            config.task_options,
         )
         results["test"] = row
         table = results_table([row], table_metrics(row))
