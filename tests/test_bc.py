@@ -224,7 +224,7 @@ def test_train_checkpoint_evaluate_end_to_end(dataset, tmp_path, capsys):
 
     table = tabulate_runs([out], FORCE_METRICS)
     assert (
-        f"| mlp (run) | autonomy | 2 | {best_step} steps" in table
+        f"| mlp history 2 clock (run) | autonomy | 2 | {best_step} steps" in table
         and "right/normal_force_var" in table
     )
 
@@ -238,7 +238,7 @@ def test_train_checkpoint_evaluate_end_to_end(dataset, tmp_path, capsys):
     assert np.array_equal(row[constant], labels.fill[constant])
 
     assert cli.main(["evaluate", str(out / "best"), "--episodes", "1", "--out", str(tmp_path)]) == 0
-    assert "| mlp | autonomy | 2 |" in capsys.readouterr().out
+    assert "| mlp history 2 clock | autonomy | 2 |" in capsys.readouterr().out
     assert json.loads((tmp_path / "results.json").read_text())[0]["episodes"] == 1
 
 
@@ -265,6 +265,7 @@ def test_act_and_learned_operator_through_cli(dataset, tmp_path):
 
     results = train(dataset, out, config, ActConfig(chunk_size=5, n_action_steps=5), False)
     assert results["test"]["outcomes"][0]["steps"] == 20
+    assert results["test"]["name"] == "act chunk 5/5"  # tables tell ACT runs apart
     policy = load_policy(out / "best")
     policy.reset()
     env = gym.make(ENV_ID, operator=ScriptedOperator(seed=0).myo_config())

@@ -112,9 +112,8 @@ def evaluate_checkpoint(
 def checkpoint_row(checkpoint: str | Path, meta: dict[str, Any], outcomes: list) -> dict[str, Any]:
     """A results-table row: :func:`summarise` of ``outcomes`` plus what the policy is."""
     train = meta.get("train", {})
-    stiffness = " fixed K" if meta["labels"]["fixed_stiffness"] else ""
     return {
-        "name": f"{meta['kind']}{stiffness}",
+        "name": policy_label(meta),
         "checkpoint": str(checkpoint),
         "target": meta["target"],
         "demos": meta["episodes"],
@@ -122,6 +121,21 @@ def checkpoint_row(checkpoint: str | Path, meta: dict[str, Any], outcomes: list)
         **summarise(outcomes),
         "outcomes": [asdict(o) for o in outcomes],
     }
+
+
+def policy_label(meta: dict[str, Any]) -> str:
+    """A checkpoint's name in a results table: its kind and what tells two of a kind apart
+    (ACT's chunk, which decided WhiteboardWipe; the MLP's history and clock; a fixed K)."""
+    c, parts = meta["config"], [meta["kind"]]
+    if meta["kind"] == "act":
+        parts.append(f"chunk {c['chunk_size']}/{c['n_action_steps']}")
+    if c.get("history", 1) > 1:
+        parts.append(f"history {c['history']}")
+    if c.get("clock"):
+        parts.append("clock")
+    if meta["labels"]["fixed_stiffness"]:
+        parts.append("fixed K")
+    return " ".join(parts)
 
 
 def _plot_curve(rows: list[dict[str, Any]], path: Path, title: str) -> Path | None:
