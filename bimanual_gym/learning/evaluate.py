@@ -216,11 +216,9 @@ def evaluate_checkpoints(
     rows = []
     for k, checkpoint in enumerate(checkpoints):
         mine = results[k * episodes : (k + 1) * episodes]
-        row = checkpoint_row(
-            checkpoint, load_policy(checkpoint).meta, [r.value for r in mine if r.ok]
-        )
+        meta = load_policy(checkpoint).meta
+        row = checkpoint_row(checkpoint, meta, [r.value for r in mine if r.ok], task_options)
         row["errors"] = [{"seed": r.seed, "error": r.error} for r in mine if not r.ok]
-        row["task_options"] = dict(task_options or {})
         rows.append(row)
     return rows
 

@@ -106,11 +106,17 @@ def evaluate_checkpoint(
         desc=f"evaluate {Path(checkpoint).name}",
         task_options=task_options,
     )
-    return {**checkpoint_row(checkpoint, meta, outcomes), "task_options": dict(task_options or {})}
+    return checkpoint_row(checkpoint, meta, outcomes, task_options)
 
 
-def checkpoint_row(checkpoint: str | Path, meta: dict[str, Any], outcomes: list) -> dict[str, Any]:
-    """A results-table row: :func:`summarise` of ``outcomes`` plus what the policy is."""
+def checkpoint_row(
+    checkpoint: str | Path,
+    meta: dict[str, Any],
+    outcomes: list,
+    task_options: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """A results-table row: :func:`summarise` of ``outcomes`` plus what the policy is and the
+    task options its episodes ran with."""
     train = meta.get("train", {})
     return {
         "name": policy_label(meta),
@@ -120,6 +126,7 @@ def checkpoint_row(checkpoint: str | Path, meta: dict[str, Any], outcomes: list)
         "train": f"{train.get('step', '?')} steps, {train.get('minutes', float('nan')):.1f} min",
         **summarise(outcomes),
         "outcomes": [asdict(o) for o in outcomes],
+        "task_options": dict(task_options or {}),
     }
 
 
